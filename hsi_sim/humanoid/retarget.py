@@ -1,0 +1,196 @@
+"""Retargeting 28 joint positions to humanoid qpos: analytic initialization plus refinement.
+
+1. Scale fit (:func:`fit_shape`): each bone's length is the median over the sequence of the
+   distance between its two joints (left and right averaged); the humanoid is rebuilt with
+   those lengths.
+2. Analytic initialization, body by body down the tree, vectorized over frames:
+   - bodies with two or more child joints (pelvis, spine3, head, wrists): the rotation that best
+     maps the rest child directions onto the observed ones (Wahba's problem, SVD);
+   - hips and shoulders: the smallest rotation from the parent-carried rest bone direction to
+     the observed one, then a twist about the bone that puts the knee / elbow hinge axis normal
+     to the plane of the limb (weighted down smoothly when the limb is nearly straight or the
+     twist would exceed 110-150 degrees, so noise near a straight limb cannot flip it);
+   - other single-child bodies: smallest rotation from the parent-carried direction (no twist
+     of their own); leaf bodies (toes) keep the parent's orientation;
+   - twist sharing: a single-child body may turn about its own bone without moving any joint, so
+     the twist of the wrist (about the forearm), ankle (about the shin), head (about the neck)
+     and chest (about the spine) relative to their parent is shared with the bodies below them
+     (forearm pronation, tibial rotation, a spine that twists along its length).
+3. Refinement: damped least squares (Levenberg-Marquardt) on all 28 joint positions with the
+   Gauss-Newton terms of :func:`hsi_sim.humanoid.kinematics.normal_equations`; every step is
+   projected onto the cone joint limits. Damping keeps unobservable twists where step 2 put
+   them, so twist stays continuous from frame to frame.
+Errors are Euclidean distances per joint, metres.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hsi_sim import skeleton as sk
+from hsi_sim.humanoid.kinematics import forward_kinematics, normal_equations
+from hsi_sim.humanoid.model import Humanoid
+from hsi_sim.humanoid.shape import BodyShape
+from hsi_sim.rotations import axis_angle, clamp_angle, exp_map, matrix_to_quat, normalize, rotation_between, wahba
+
+#: bodies whose knee/elbow hinge fixes their twist: body -> (child, grandchild, rest hinge axis)
+_HINGED = {
+    sk.INDEX["left_hip"]: (sk.INDEX["left_knee"], sk.INDEX["left_ankle"], (0.0, 1.0, 0.0)),
+    sk.INDEX["right_hip"]: (sk.INDEX["right_knee"], sk.INDEX["right_ankle"], (0.0, 1.0, 0.0)),
+    sk.INDEX["left_shoulder"]: (sk.INDEX["left_elbow"], sk.INDEX["left_wrist"], (0.0, 0.0, -1.0)),
+    sk.INDEX["right_shoulder"]: (sk.INDEX["right_elbow"], sk.INDEX["right_wrist"], (0.0, 0.0, 1.0)),
+}
+#: twist shared up the chain: end body -> ((chain body, fraction of the end's twist it takes), ...)
+_TWIST_SHARE = {
+    sk.INDEX["spine3"]: ((sk.INDEX["spine2"], 2.0 / 3.0), (sk.INDEX["spine1"], 1.0 / 3.0)),
+    sk.INDEX["head"]: ((sk.INDEX["neck"], 0.5),),
+    sk.INDEX["left_wrist"]: ((sk.INDEX["left_elbow"], 1.0),),
+    sk.INDEX["right_wrist"]: ((sk.INDEX["right_elbow"], 1.0),),
+    sk.INDEX["left_ankle"]: ((sk.INDEX["left_knee"], 0.5),),
+    sk.INDEX["right_ankle"]: ((sk.INDEX["right_knee"], 0.5),),
+}
+
+
+def _smoothstep(x: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    t = np.clip((x - lo) / (hi - lo), 0.0, 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
+@dataclass
+class RetargetResult:
+    """qpos (N, nq), fitted joints (N, 28, 3) and per-joint error (N, 28) in metres."""
+
+    qpos: np.ndarray
+    joints: np.ndarray
+    error: np.ndarray
+    humanoid: Humanoid
+
+    @property
+    def mean_error_mm(self) -> float:
+        return float(self.error.mean() * 1000.0)
+
+    def per_joint_error_mm(self) -> dict[str, float]:
+        """Mean error of each joint over the sequence, millimetres."""
+        return {n: float(e) for n, e in zip(sk.NAMES, self.error.mean(axis=0) * 1000.0)}
+
+
+def fit_shape(joints: np.ndarray, base: BodyShape | None = None) -> BodyShape:
+    """Body shape whose bone lengths match a joint sequence (N, 28, 3): per-bone medians, L/R averaged."""
+    joints = sk.check_joints(joints)
+    joints = joints.reshape(-1, sk.NUM_JOINTS, 3)
+    base = base or BodyShape.default()
+    parents = np.array(sk.PARENTS[1:])
+    lengths = np.zeros(sk.NUM_JOINTS)
+    lengths[1:] = np.median(np.linalg.norm(joints[:, 1:] - joints[:, parents], axis=-1), axis=0)
+    mirror = np.array(sk.MIRROR)
+    lengths = 0.5 * (lengths + lengths[mirror])
+    if np.any(lengths[1:] < 1e-3):
+        raise ValueError("some bones have zero length in the joint data (coincident joints); check the joint order")
+    return base.with_bone_lengths(lengths)
+
+
+class Retargeter:
+    """Fits humanoid qpos to joint positions for one humanoid shape."""
+
+    def __init__(self, humanoid: Humanoid | None = None, iterations: int = 2, damping: float = 1e-3) -> None:
+        self.humanoid = humanoid or Humanoid()
+        self.iterations = int(iterations)
+        self.damping = float(damping)
+        off = self.humanoid.shape.offsets
+        self._offsets = off
+        self._hinge_rest = {}
+        for b, (c, _, axis) in _HINGED.items():
+            bone = normalize(off[c])
+            h = np.asarray(axis) - np.dot(axis, bone) * bone
+            self._hinge_rest[b] = normalize(h)
+
+    # -- step 2 -----------------------------------------------------------------------------
+    def initialize(self, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Analytic root positions (N, 3) and local rotations (N, 22, 3, 3)."""
+        n = targets.shape[0]
+        off = self._offsets
+        world = np.empty((n, sk.NUM_BODY_JOINTS, 3, 3))
+        for b in range(sk.NUM_BODY_JOINTS):
+            kids = sk.children(b)
+            parent_rot = np.broadcast_to(np.eye(3), (n, 3, 3)) if b == 0 else world[:, sk.PARENTS[b]]
+            if len(kids) >= 2:
+                obs = normalize(targets[:, kids] - targets[:, b, None])
+                world[:, b] = wahba(normalize(off[list(kids)]), obs, np.ones(len(kids)))
+            elif len(kids) == 1:
+                c = kids[0]
+                carried = normalize(parent_rot @ off[c])
+                bone = normalize(targets[:, c] - targets[:, b])
+                rot = rotation_between(carried, bone) @ parent_rot
+                if b in _HINGED:
+                    rot = self._hinge_twist(rot, bone, targets, b)
+                world[:, b] = rot
+            else:
+                world[:, b] = parent_rot
+        self._share_twist(world)
+        local = world.copy()
+        parents = np.array(sk.PARENTS[1: sk.NUM_BODY_JOINTS])
+        local[:, 1:] = np.swapaxes(world[:, parents], -1, -2) @ world[:, 1:]
+        local = clamp_angle(local, self.humanoid.limits[None, :])
+        return targets[:, 0].copy(), local
+
+    def _share_twist(self, world: np.ndarray) -> None:
+        """Move part of each end body's twist into the bone rotations of the bodies above it (in place)."""
+        for end, chain in _TWIST_SHARE.items():
+            parent = sk.PARENTS[end]
+            axis = normalize(self._offsets[end])
+            q = matrix_to_quat(np.swapaxes(world[:, parent], -1, -2) @ world[:, end])
+            twist = 2.0 * np.arctan2(q[:, 1:] @ axis, q[:, 0])
+            twist = (twist + np.pi) % (2.0 * np.pi) - np.pi
+            for body, fraction in chain:
+                kid = next(c for c in sk.children(body))
+                bone = normalize(world[:, body] @ self._offsets[kid])
+                world[:, body] = axis_angle(bone, fraction * twist) @ world[:, body]
+
+    def _hinge_twist(self, rot: np.ndarray, bone: np.ndarray, targets: np.ndarray, b: int) -> np.ndarray:
+        """Twist ``rot`` about ``bone`` so the rest hinge axis lies along the limb-plane normal."""
+        c, g, _ = _HINGED[b]
+        lower = normalize(targets[:, g] - targets[:, c])
+        normal = np.cross(bone, lower)
+        sin_bend = np.linalg.norm(normal, axis=-1)
+        normal = normal / np.maximum(sin_bend, 1e-12)[:, None]
+        hinge = rot @ self._hinge_rest[b]
+        phi = np.arctan2(np.sum(np.cross(hinge, normal) * bone, axis=-1), np.sum(hinge * normal, axis=-1))
+        weight = _smoothstep(sin_bend, np.sin(np.deg2rad(12.0)), np.sin(np.deg2rad(35.0)))
+        weight *= 1.0 - _smoothstep(np.abs(phi), np.deg2rad(110.0), np.deg2rad(150.0))
+        return axis_angle(bone, phi * weight) @ rot
+
+    # -- step 3 -----------------------------------------------------------------------------
+    def refine(self, targets: np.ndarray, root: np.ndarray, local: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Damped least-squares iterations on joint positions, projected on the joint limits."""
+        n = targets.shape[0]
+        eye = self.damping * np.eye(3 + 3 * sk.NUM_BODY_JOINTS)
+        for _ in range(self.iterations):
+            world, joints = forward_kinematics(self._offsets, root, local)
+            hess, grad = normal_equations(joints, targets - joints)
+            step = np.linalg.solve(hess + eye, grad[..., None])[..., 0]
+            root = root + step[:, :3]
+            w = step[:, 3:].reshape(n, sk.NUM_BODY_JOINTS, 3)
+            # a world rotation w of body b's subtree: R_b <- exp(w) R_b, i.e. L_b <- L_b exp(R_b^T w)
+            body_w = np.einsum("nbji,nbj->nbi", world, w)
+            local = local @ exp_map(body_w)
+            local = clamp_angle(local, self.humanoid.limits[None, :])
+        return root, local
+
+    def solve(self, targets: np.ndarray) -> RetargetResult:
+        """qpos for joint positions (N, 28, 3) (or one pose (28, 3)), with per-joint errors."""
+        targets = sk.check_joints(targets, "joint targets")
+        targets = targets.reshape(-1, sk.NUM_JOINTS, 3)
+        root, local = self.initialize(targets)
+        root, local = self.refine(targets, root, local)
+        _, fitted = forward_kinematics(self._offsets, root, local)
+        qpos = self.humanoid.pose_to_qpos(root, local)
+        return RetargetResult(qpos, fitted, np.linalg.norm(fitted - targets, axis=-1), self.humanoid)
+
+
+def retarget(joints: np.ndarray, fit_scale: bool = True, iterations: int = 2) -> RetargetResult:
+    """Fit a humanoid (rebuilt to the sequence's bone lengths when ``fit_scale``) to joints (N, 28, 3)."""
+    joints = sk.check_joints(joints)
+    humanoid = Humanoid(fit_shape(joints)) if fit_scale else Humanoid()
+    return Retargeter(humanoid, iterations=iterations).solve(joints)

@@ -1,0 +1,124 @@
+"""The 28-joint skeleton shared by data, model, humanoid and checks.
+
+Layout (DESIGN.md): the 22 SMPL-X body joints followed by the two eyes and the index1 / ring1
+base joints of each hand. World convention: z up, metres, a character at zero heading faces +x
+(its left is +y).
+
+Heading (one definition, everywhere): the yaw of the horizontal part of (left hip - right hip)
+rotated by -90 degrees about z, i.e. ``heading = atan2(-d_x, d_y)`` for ``d = lhip - rhip``.
+
+Canonical frame of a window: origin at the first frame's pelvis projected to the floor
+(x, y, 0), rotated by -heading about z; heights stay absolute (floor at z = 0).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+NAMES: tuple[str, ...] = (
+    "pelvis", "left_hip", "right_hip", "spine1", "left_knee", "right_knee", "spine2",
+    "left_ankle", "right_ankle", "spine3", "left_foot", "right_foot", "neck", "left_collar",
+    "right_collar", "head", "left_shoulder", "right_shoulder", "left_elbow", "right_elbow",
+    "left_wrist", "right_wrist", "left_eye", "right_eye", "left_index1", "left_ring1",
+    "right_index1", "right_ring1",
+)
+NUM_JOINTS = len(NAMES)  # 28
+NUM_BODY_JOINTS = 22  # joints 0..21 carry a rigid body in the humanoid; 22..27 are fixed sites
+
+#: parent joint index of each joint, -1 for the root (pelvis)
+PARENTS: tuple[int, ...] = (
+    -1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19,
+    15, 15, 20, 20, 21, 21,
+)
+#: index of each joint in the SMPL-X joint array (55 joints + extras)
+SMPLX_INDEX: tuple[int, ...] = tuple(range(22)) + (23, 24, 25, 34, 40, 49)
+
+INDEX: dict[str, int] = {n: i for i, n in enumerate(NAMES)}
+PELVIS = INDEX["pelvis"]
+LEFT_HIP, RIGHT_HIP = INDEX["left_hip"], INDEX["right_hip"]
+FEET: tuple[int, ...] = tuple(INDEX[n] for n in ("left_ankle", "right_ankle", "left_foot", "right_foot"))
+ANKLES: tuple[int, ...] = (INDEX["left_ankle"], INDEX["right_ankle"])
+TOES: tuple[int, ...] = (INDEX["left_foot"], INDEX["right_foot"])
+HANDS: tuple[int, ...] = (INDEX["left_wrist"], INDEX["right_wrist"])
+INDEX_FINGERS: tuple[int, ...] = (INDEX["left_index1"], INDEX["right_index1"])
+RING_FINGERS: tuple[int, ...] = (INDEX["left_ring1"], INDEX["right_ring1"])
+EYES: tuple[int, ...] = (INDEX["left_eye"], INDEX["right_eye"])
+
+#: joint index of the mirror image of each joint (left <-> right)
+MIRROR: tuple[int, ...] = tuple(
+    INDEX[n.replace("left_", "@").replace("right_", "left_").replace("@", "right_")] for n in NAMES
+)
+
+
+def children(j: int) -> tuple[int, ...]:
+    """Joints whose parent is ``j``."""
+    return tuple(i for i, p in enumerate(PARENTS) if p == j)
+
+
+def check_joints(joints: np.ndarray, name: str = "joints") -> np.ndarray:
+    """Return ``joints`` as float64 with shape (..., 28, 3), or raise ValueError naming the fault."""
+    arr = np.asarray(joints, dtype=np.float64)
+    if arr.ndim < 2 or arr.shape[-2:] != (NUM_JOINTS, 3):
+        raise ValueError(f"{name} must have shape (..., {NUM_JOINTS}, 3), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        bad = int(np.count_nonzero(~np.isfinite(arr).all(axis=-1)))
+        raise ValueError(f"{name} contain {bad} NaN or infinite joint positions; clean or drop those frames")
+    return arr
+
+
+def heading(joints: np.ndarray) -> np.ndarray:
+    """Heading angle (radians, in (-pi, pi]) of poses (..., 28, 3): yaw of (lhip - rhip) rotated -90 deg."""
+    j = np.asarray(joints, dtype=np.float64)
+    d = j[..., LEFT_HIP, :] - j[..., RIGHT_HIP, :]
+    return np.arctan2(-d[..., 0], d[..., 1])
+
+
+def yaw_matrix(angle: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) about +z by ``angle`` radians."""
+    a = np.asarray(angle, dtype=np.float64)
+    c, s = np.cos(a), np.sin(a)
+    out = np.zeros(a.shape + (3, 3))
+    out[..., 0, 0], out[..., 0, 1] = c, -s
+    out[..., 1, 0], out[..., 1, 1] = s, c
+    out[..., 2, 2] = 1.0
+    return out
+
+
+def canonical_transform(window: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Origin (..., 3) and heading (...) of windows (..., T, 28, 3) from their first frame.
+
+    The origin is the first frame's pelvis with z set to 0 (the floor)."""
+    w = check_joints(window, "window")
+    if w.ndim < 3:
+        raise ValueError(f"window must have shape (..., T, 28, 3), got {w.shape}")
+    first = w[..., 0, :, :]
+    origin = first[..., PELVIS, :].copy()
+    origin[..., 2] = 0.0
+    return origin, heading(first)
+
+
+def to_frame(points: np.ndarray, origin: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+    """Express world points (..., T, K, 3) in the frame at ``origin`` (..., 3) rotated by ``yaw`` (...)."""
+    rot_inv = yaw_matrix(-np.asarray(yaw))  # (..., 3, 3)
+    local = np.asarray(points) - origin[..., None, None, :]
+    return np.einsum("...ij,...tkj->...tki", rot_inv, local)
+
+
+def from_frame(points: np.ndarray, origin: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`to_frame`: frame points (..., T, K, 3) back to world coordinates."""
+    rot = yaw_matrix(np.asarray(yaw))
+    return np.einsum("...ij,...tkj->...tki", rot, np.asarray(points)) + origin[..., None, None, :]
+
+
+def canonicalize(window: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Canonicalize windows (..., T, 28, 3).
+
+    Returns ``(canonical, origin, heading)``: in ``canonical`` the first frame's pelvis is at
+    (0, 0, h) with its original height h and its heading is 0."""
+    origin, yaw = canonical_transform(window)
+    return to_frame(np.asarray(window, dtype=np.float64), origin, yaw), origin, yaw
+
+
+def uncanonicalize(canonical: np.ndarray, origin: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+    """Map canonical windows (..., T, 28, 3) back to the world given the ``origin`` and ``heading``."""
+    return from_frame(canonical, origin, yaw)
