@@ -56,16 +56,15 @@ def _add_geoms(body: mujoco.MjsBody, j: int, shape: BodyShape) -> None:
     kids = [c for c in sk.children(j) if c < sk.NUM_BODY_JOINTS]
     key = name.removeprefix("left_").removeprefix("right_")
     side = 1.0 if name.startswith("left_") else -1.0
-    if key == "pelvis":
-        hip = abs(off[sk.LEFT_HIP][1])
-        z = 0.5 * off[sk.LEFT_HIP][2]
-        _capsule(body, np.array([-0.01 * s, -hip, z]), np.array([-0.01 * s, hip, z]), 0.095 * s, CLOTH_RGBA)
-    elif key in ("spine1", "spine2", "spine3"):
-        top = off[kids[0]]  # spine2 / spine3 / neck
-        half_width = {"spine1": 0.075, "spine2": 0.085, "spine3": 0.095}[key] * s
-        radius = {"spine1": 0.095, "spine2": 0.1, "spine3": 0.1}[key] * s
-        c = 0.5 * top + (np.array([0, 0, -0.02 * s]) if key == "spine3" else 0.0)
-        _capsule(body, c - [0, half_width, 0], c + [0, half_width, 0], radius, CLOTH_RGBA)
+    if key in ("pelvis", "spine1", "spine2", "spine3"):
+        # torso: overlapping ellipsoids (half sizes x, y, z) between this joint and the next
+        top = off[sk.INDEX["spine1"]] if key == "pelvis" else off[kids[0]]
+        half = {"pelvis": (0.105, 0.165, 0.115), "spine1": (0.1, 0.158, 0.11),
+                "spine2": (0.105, 0.162, 0.11), "spine3": (0.11, 0.168, 0.135)}[key]
+        center = 0.5 * top + np.array([0.0, 0.0, {"pelvis": -0.045, "spine3": -0.03}.get(key, 0.0) * s])
+        g = body.add_geom(type=mujoco.mjtGeom.mjGEOM_ELLIPSOID, size=np.array(half) * s, pos=center,
+                          rgba=CLOTH_RGBA, group=GEOM_GROUP)
+        g.name = f"{name}_geom"
     elif key == "neck":
         _capsule(body, np.zeros(3), 0.7 * off[sk.INDEX["head"]], 0.05 * s, SKIN_RGBA)
     elif key == "head":

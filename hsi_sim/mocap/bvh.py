@@ -87,8 +87,8 @@ class BvhMotion:
                     rot[:, j] = rot[:, j] @ _axis_rotation(axis, np.deg2rad(values))
         return rot, trans
 
-    def _forward(self) -> tuple[np.ndarray, np.ndarray]:
-        """Global positions (F, J, 3) and rotations (F, J, 3, 3)."""
+    def forward_kinematics(self) -> tuple[np.ndarray, np.ndarray]:
+        """World positions (F, J, 3) and rotations (F, J, 3, 3) of every joint, in file units and axes."""
         rot_local, trans = self._local()
         rot = np.empty_like(rot_local)
         pos = np.empty_like(trans)
@@ -103,11 +103,11 @@ class BvhMotion:
 
     def global_positions(self) -> np.ndarray:
         """World positions (F, J, 3) of every joint, in file units and axes."""
-        return self._forward()[0]
+        return self.forward_kinematics()[0]
 
     def global_rotations(self) -> np.ndarray:
         """World rotation matrices (F, J, 3, 3) of every joint's frame (local -> world)."""
-        return self._forward()[1]
+        return self.forward_kinematics()[1]
 
 
 def _axis_rotation(axis: int, angle: np.ndarray) -> np.ndarray:
@@ -218,8 +218,11 @@ def read_bvh(path: str | Path) -> BvhMotion:
         raise ValueError(f"{where}: Frames must be >= 0 and Frame Time > 0, got {n_frames}, {frame_time}")
 
     rows = body[m.end():]
-    values = np.fromstring(rows, dtype=np.float64, sep=" ") if rows.strip() else np.empty(0)
     lines = [ln for ln in rows.splitlines() if ln.strip()]
+    try:
+        values = np.fromstring(rows, dtype=np.float64, sep=" ") if lines else np.empty(0)
+    except ValueError:  # numpy >= 2.3 raises on trailing non-numeric text
+        values = np.empty(0)
     if values.size != len(lines) * n_chan or not np.all(np.isfinite(values)):
         _diagnose_rows(lines, n_chan, where)
     if len(lines) != n_frames:
