@@ -82,7 +82,8 @@ def test_rotation_order_is_honoured(tmp_path: Path) -> None:
 def test_global_rotations_are_rotations(tmp_path: Path) -> None:
     rot = read_bvh(write(tmp_path, TINY)).global_rotations()
     assert rot.shape == (2, 4, 3, 3)
-    np.testing.assert_allclose(rot @ np.swapaxes(rot, -1, -2), np.broadcast_to(np.eye(3), rot.shape), atol=1e-12)
+    eye = np.broadcast_to(np.eye(3), rot.shape)
+    np.testing.assert_allclose(rot @ np.swapaxes(rot, -1, -2), eye, atol=1e-12)
     np.testing.assert_allclose(np.linalg.det(rot), 1.0)
 
 
@@ -90,9 +91,11 @@ def test_global_rotations_are_rotations(tmp_path: Path) -> None:
     ("broken", "message"),
     [
         (TINY.replace("MOTION", "MOTON"), "no MOTION section"),
-        (TINY.replace("0 0 0 90 0 0  90 90 0", "0 0 0 90 0 0  90 90"), "motion row 1 has 14 values, expected 15"),
+        (TINY.replace("0 0 0 90 0 0  90 90 0", "0 0 0 90 0 0  90 90"),
+         "motion row 1 has 14 values, expected 15"),
         (TINY.replace("Frames: 2", "Frames: 3"), "header says 3 frames but MOTION has 2 rows"),
         (TINY.replace("90 90 0  0 3 0", "90 abc 0  0 3 0"), "motion row 1 has a non-numeric value 'abc'"),
+        (TINY.replace("90 90 0  0 3 0", "90 nan 0  0 3 0"), "motion row 1 has a non-finite value 'nan'"),
         (TINY.replace("CHANNELS 3 Zrotation", "CHANNELS 3 Wrotation"), "unknown channel 'Wrotation'"),
         (TINY.replace("Frame Time: 0.0333333", ""), "lacks 'Frames:' and 'Frame Time:'"),
         (TINY.replace("      }\n    }\n  }\n}", "      }\n    }\n  }\n"), "unclosed braces"),

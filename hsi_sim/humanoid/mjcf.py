@@ -70,7 +70,7 @@ def _add_geoms(body: mujoco.MjsBody, j: int, shape: BodyShape) -> None:
     elif key == "head":
         eyes = np.mean([off[e] for e in sk.EYES], axis=0)
         g = body.add_geom(type=mujoco.mjtGeom.mjGEOM_ELLIPSOID, size=np.array([0.1, 0.085, 0.11]) * s,
-                          pos=np.array([eyes[0] - 0.085 * s, 0.0, eyes[2] - 0.005 * s]),
+                          pos=np.array([eyes[0] - 0.085 * s, 0.0, eyes[2] - 0.025 * s]),
                           rgba=SKIN_RGBA, group=GEOM_GROUP)
         g.name = f"{name}_geom"
     elif key in ("collar", "shoulder", "elbow", "hip", "knee"):

@@ -8,8 +8,8 @@
      maps the rest child directions onto the observed ones (Wahba's problem, SVD);
    - hips and shoulders: the smallest rotation from the parent-carried rest bone direction to
      the observed one, then a twist about the bone that puts the knee / elbow hinge axis normal
-     to the plane of the limb (weighted down smoothly when the limb is nearly straight or the
-     twist would exceed 110-150 degrees, so noise near a straight limb cannot flip it);
+     to the plane of the limb (weighted down smoothly as the bend falls from 35 to 12 degrees,
+     so noise near a straight limb, where the plane is undefined, cannot flip it);
    - other single-child bodies: smallest rotation from the parent-carried direction (no twist
      of their own); leaf bodies (toes) keep the parent's orientation;
    - twist sharing: a single-child body may turn about its own bone without moving any joint, so
@@ -33,7 +33,11 @@ from hsi_sim import skeleton as sk
 from hsi_sim.humanoid.kinematics import forward_kinematics, normal_equations
 from hsi_sim.humanoid.model import Humanoid
 from hsi_sim.humanoid.shape import BodyShape
-from hsi_sim.rotations import axis_angle, clamp_angle, exp_map, matrix_to_quat, normalize, rotation_between, wahba
+from scipy.ndimage import gaussian_filter1d
+from scipy.spatial.transform import Rotation
+
+from hsi_sim.rotations import (axis_angle, clamp_angle, continuous_quats, exp_map, matrix_to_quat, normalize,
+                               quat_to_matrix, rotation_between, wahba)
 
 #: bodies whose knee/elbow hinge fixes their twist: body -> (child, grandchild, rest hinge axis)
 _HINGED = {
@@ -76,10 +80,33 @@ class RetargetResult:
         return {n: float(e) for n, e in zip(sk.NAMES, self.error.mean(axis=0) * 1000.0)}
 
 
-def fit_shape(joints: np.ndarray, base: BodyShape | None = None) -> BodyShape:
-    """Body shape whose bone lengths match a joint sequence (N, 28, 3): per-bone medians, L/R averaged."""
-    joints = sk.check_joints(joints)
-    joints = joints.reshape(-1, sk.NUM_JOINTS, 3)
+def noise_level(joints: np.ndarray) -> float:
+    """Estimated joint noise (m, per axis) of a sequence (N, 28, 3) from bone-length jitter."""
+    parents = np.array(sk.PARENTS[1:])
+    lengths = np.linalg.norm(joints[:, 1:] - joints[:, parents], axis=-1)
+    if lengths.shape[0] < 3:
+        return 0.0
+    return float(np.median(lengths.std(axis=0)) / np.sqrt(2.0))
+
+
+def smooth_rotations(local: np.ndarray, sigma_frames: float) -> np.ndarray:
+    """Gaussian smoothing over time (axis 0) of rotations (N, B, 3, 3) by sign-aligned quaternions."""
+    if sigma_frames <= 0 or local.shape[0] < 3:
+        return local
+    q = continuous_quats(matrix_to_quat(local), axis=0)
+    q = gaussian_filter1d(q, sigma_frames, axis=0, mode="nearest")
+    return quat_to_matrix(q / np.linalg.norm(q, axis=-1, keepdims=True))
+
+
+def fit_shape(joints: np.ndarray, base: BodyShape | None = None, rigid_parts: bool = True) -> BodyShape:
+    """Body shape fitted to a joint sequence (N, 28, 3).
+
+    Bone lengths: per-bone medians over frames, left and right averaged. With ``rigid_parts``,
+    the child offsets of each body with several child joints (pelvis: hips and spine; chest:
+    neck and collars; head: eyes; hands: index and ring) are fitted as a rigid set
+    (generalized Procrustes: per-frame Wahba rotations, then the mean offsets in the body frame,
+    three rounds), turned back onto the base shape's directions, and mirrored left/right."""
+    joints = sk.check_joints(joints).reshape(-1, sk.NUM_JOINTS, 3)
     base = base or BodyShape.default()
     parents = np.array(sk.PARENTS[1:])
     lengths = np.zeros(sk.NUM_JOINTS)
@@ -88,14 +115,40 @@ def fit_shape(joints: np.ndarray, base: BodyShape | None = None) -> BodyShape:
     lengths = 0.5 * (lengths + lengths[mirror])
     if np.any(lengths[1:] < 1e-3):
         raise ValueError("some bones have zero length in the joint data (coincident joints); check the joint order")
-    return base.with_bone_lengths(lengths)
+    shape = base.with_bone_lengths(lengths)
+    if not rigid_parts:
+        return shape
+    offsets = shape.offsets
+    for b in range(sk.NUM_BODY_JOINTS):
+        kids = list(sk.children(b))
+        if len(kids) < 2:
+            continue
+        observed = joints[:, kids] - joints[:, b, None]  # (N, K, 3)
+        est = offsets[kids]
+        for _ in range(3):
+            rot = wahba(normalize(est), normalize(observed), np.ones(len(kids)))
+            est = np.einsum("nji,nkj->ki", rot, observed) / len(observed)  # mean of R^T v
+        est = est @ wahba(offsets[kids], est[None], np.ones(len(kids)))[0]  # undo the frame's drift
+        offsets[kids] = est
+    flip = np.array([1.0, -1.0, 1.0])
+    offsets = 0.5 * (offsets + offsets[mirror] * flip)
+    return shape.with_offsets(offsets)
 
 
 class Retargeter:
     """Fits humanoid qpos to joint positions for one humanoid shape."""
 
-    def __init__(self, humanoid: Humanoid | None = None, iterations: int = 2, damping: float = 1e-3) -> None:
+    #: smoothing (frames) per metre of estimated noise, and its cap
+    FRAMES_PER_NOISE = 1.0 / 0.003
+    MAX_SMOOTH_FRAMES = 3.0
+    #: how far (rad) the refinement may move a rotation from its smoothed start per metre of noise
+    PRIOR_RAD = 0.15
+
+    def __init__(self, humanoid: Humanoid | None = None, iterations: int = 2, damping: float = 1e-3,
+                 smoothing: float | None = None) -> None:
+        """``smoothing``: Gaussian sigma in frames for the initial rotations; None = from the noise."""
         self.humanoid = humanoid or Humanoid()
+        self.smoothing = smoothing
         self.iterations = int(iterations)
         self.damping = float(damping)
         off = self.humanoid.shape.offsets
@@ -158,17 +211,27 @@ class Retargeter:
         hinge = rot @ self._hinge_rest[b]
         phi = np.arctan2(np.sum(np.cross(hinge, normal) * bone, axis=-1), np.sum(hinge * normal, axis=-1))
         weight = _smoothstep(sin_bend, np.sin(np.deg2rad(12.0)), np.sin(np.deg2rad(35.0)))
-        weight *= 1.0 - _smoothstep(np.abs(phi), np.deg2rad(110.0), np.deg2rad(150.0))
         return axis_angle(bone, phi * weight) @ rot
 
     # -- step 3 -----------------------------------------------------------------------------
-    def refine(self, targets: np.ndarray, root: np.ndarray, local: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Damped least-squares iterations on joint positions, projected on the joint limits."""
+    def refine(self, targets: np.ndarray, root: np.ndarray, local: np.ndarray,
+               prior: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """Damped least-squares iterations on joint positions, projected on the joint limits.
+
+        ``prior`` (m^2/rad^2) weighs a pull of every local rotation back to its starting value:
+        minimizes sum_k |p_k - x_k|^2 + prior * sum_b |log(L_b0^T L_b)|^2."""
         n = targets.shape[0]
+        start = local
         eye = self.damping * np.eye(3 + 3 * sk.NUM_BODY_JOINTS)
+        eye[3:, 3:] += prior * np.eye(3 * sk.NUM_BODY_JOINTS)
         for _ in range(self.iterations):
             world, joints = forward_kinematics(self._offsets, root, local)
             hess, grad = normal_equations(joints, targets - joints)
+            if prior > 0:
+                # a world rotation w_b changes only L_b (L_b <- L_b exp(R_b^T w_b)); the pull to L_b0
+                # is w_b = R_b log(L_b^T L_b0)
+                back = Rotation.from_matrix((np.swapaxes(local, -1, -2) @ start).reshape(-1, 3, 3)).as_rotvec()
+                grad[:, 3:] += prior * np.einsum("nbij,nbj->nbi", world, back.reshape(n, -1, 3)).reshape(n, -1)
             step = np.linalg.solve(hess + eye, grad[..., None])[..., 0]
             root = root + step[:, :3]
             w = step[:, 3:].reshape(n, sk.NUM_BODY_JOINTS, 3)
@@ -183,7 +246,12 @@ class Retargeter:
         targets = sk.check_joints(targets, "joint targets")
         targets = targets.reshape(-1, sk.NUM_JOINTS, 3)
         root, local = self.initialize(targets)
-        root, local = self.refine(targets, root, local)
+        noise = noise_level(targets)
+        sigma = self.smoothing
+        if sigma is None:
+            sigma = min(self.MAX_SMOOTH_FRAMES, noise * self.FRAMES_PER_NOISE)
+        local = smooth_rotations(local, sigma)
+        root, local = self.refine(targets, root, local, prior=(noise / self.PRIOR_RAD) ** 2)
         _, fitted = forward_kinematics(self._offsets, root, local)
         qpos = self.humanoid.pose_to_qpos(root, local)
         return RetargetResult(qpos, fitted, np.linalg.norm(fitted - targets, axis=-1), self.humanoid)

@@ -113,6 +113,17 @@ class BodyShape:
         rest[:, 2] += self.rest[toes, 2].mean() * shape.scale - rest[toes, 2].mean()
         return BodyShape(rest)
 
+    def with_offsets(self, offsets: np.ndarray) -> "BodyShape":
+        """Shape with the given parent offsets (28, 3) (row 0 ignored), feet kept on the floor."""
+        off = np.asarray(offsets, dtype=np.float64)
+        rest = np.zeros((sk.NUM_JOINTS, 3))
+        rest[0] = self.rest[0]
+        for j in range(1, sk.NUM_JOINTS):
+            rest[j] = rest[sk.PARENTS[j]] + off[j]
+        toes = list(sk.TOES)
+        rest[:, 2] += self.rest[toes, 2].mean() - rest[toes, 2].mean()
+        return BodyShape(rest)
+
     def scaled(self, factor: float) -> "BodyShape":
         """Uniformly scaled copy (all bones times ``factor``)."""
         return self.with_bone_lengths(self.bone_lengths() * float(factor))

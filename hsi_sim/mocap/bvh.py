@@ -15,6 +15,7 @@ Positions come out in the file's own units and axes (no scaling, no axis change)
 from __future__ import annotations
 
 import re
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -219,9 +220,11 @@ def read_bvh(path: str | Path) -> BvhMotion:
 
     rows = body[m.end():]
     lines = [ln for ln in rows.splitlines() if ln.strip()]
-    try:
-        values = np.fromstring(rows, dtype=np.float64, sep=" ") if lines else np.empty(0)
-    except ValueError:  # numpy >= 2.3 raises on trailing non-numeric text
+    try:  # on text that is not numbers, numpy < 2.3 warns and stops early, later versions raise
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)
+            values = np.fromstring(rows, dtype=np.float64, sep=" ") if lines else np.empty(0)
+    except ValueError:
         values = np.empty(0)
     if values.size != len(lines) * n_chan or not np.all(np.isfinite(values)):
         _diagnose_rows(lines, n_chan, where)
@@ -238,11 +241,11 @@ def _diagnose_rows(lines: list[str], n_chan: int, where: str) -> None:
             raise ValueError(f"{where}: motion row {k} has {len(fields)} values, expected {n_chan}")
         for v in fields:
             try:
-                ok = np.isfinite(float(v))
+                finite = np.isfinite(float(v))
             except ValueError:
-                ok = False
-            if not ok:
-                raise ValueError(f"{where}: motion row {k} has a non-numeric value {v!r}")
+                raise ValueError(f"{where}: motion row {k} has a non-numeric value {v!r}") from None
+            if not finite:
+                raise ValueError(f"{where}: motion row {k} has a non-finite value {v!r}")
     raise ValueError(f"{where}: motion data could not be parsed")
 
 

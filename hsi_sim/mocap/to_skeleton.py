@@ -8,28 +8,31 @@ Conventions of the mapping:
 - Units: Bandai-Namco is in cm (x 0.01). CMU is in the database's own unit, 1/0.45 inch
   = 0.056444 m (a fixed factor; CMU 113_15 then stands with the pelvis at about 0.9 m).
 - Joints: hips, knees, ankles, feet (toe base), neck, head, shoulders, elbows and wrists are BVH
-  joints. Pelvis: the BVH roots sit 2 cm (Bandai-Namco) or 9 cm up and 6 cm back (CMU) from the
-  hip joints' midpoint; both are replaced by SMPL-X's placement, the midpoint of the hips plus
-  0.09 m along the pelvis segment's up axis (rigid to that segment). Spine: spine3 is the joint the collars hang from (BN ``Chest``, CMU ``Spine1``),
-  spine1 the spine joint below it (BN ``Spine``, CMU ``Spine``), and spine2 their midpoint, which
-  stays rigid to the spine1 segment. Collars: BN ``Shoulder_L/R``; CMU's ``LeftShoulder`` sits on
-  the spine midline, so the collar is placed 40 % of the way from it to ``LeftArm`` (about 7 cm
-  off the midline, as in SMPL-X).
+  joints. Pelvis: the BVH roots sit 2 cm above (Bandai-Namco) or 9 cm above and 6 cm behind (CMU
+  rest offsets) the hip joints' midpoint; both are replaced by an SMPL-X-like pelvis (SMPL-X's is
+  about 9 cm above its hips), the hips' midpoint plus 0.09 m along the pelvis segment's up axis
+  (rigid to that segment).
+  Spine: spine3 is the joint the collars hang from (BN ``Chest``, CMU ``Spine1``), spine1 the
+  spine joint below it (``Spine`` in both), spine2 their midpoint (rigid to the spine1 segment).
+  Collars: BN ``Shoulder_L/R``; CMU's ``LeftShoulder`` sits on the spine midline, so the collar is
+  placed 40 % of the way from it to ``LeftArm`` (about 7 cm off the midline, as in SMPL-X).
 - CMU files start with an added T-pose: frame 0 is dropped before resampling.
 - Eyes: head joint + ``R_head @ (0.085 f + 0.07 u +- 0.032 l)`` m, with f, u the head's local
   forward and up axes and ``l = u x f`` its left. Index1 / ring1: wrist + ``R_hand @ (0.09 a +
   0.02 t)`` / ``(0.085 a - 0.02 t)`` m, with a the hand's local axis towards the fingers and t
   the local axis towards the thumb.
-- Those local axes (per rig, in the joint's own BVH frame): CMU's rest pose is a T-pose with every
-  joint frame aligned to the BVH axes, so the head looks along +z with +y up, the hand points
-  along +x (left) / -x (right) as the ``Hand -> HandIndex1`` offsets do, and the thumb side is
-  +z, the part of the ``Thumb`` end-site offset across the hand. Bandai-Namco's rest pose is not a
-  body pose (rotations carry the joint orients), so its axes come from the data: over all 639
-  clips, in frames with the trunk upright, the hips' facing seen in the Head frame is +y and world
-  up is +x; each hand's frame has the forearm along +x (left) / -x (right), and in frames with a
-  hanging forearm the body's forward (where a relaxed thumb points) is +z (left) / -z (right).
-  A majority of over 90 % of the clips, each averaged over its frames, gives each of these axes;
-  the same rule run on CMU reproduces its rest-pose axes. Tests check the result on real clips.
+- Local axes (per rig, in the joint's own BVH frame; see ``_Rig``). CMU: the rest pose is a
+  T-pose with every joint frame aligned to the BVH axes, so head forward +z, up +y; pelvis up +y;
+  hand along +x (left) / -x (right), as the ``Hand -> HandIndex1`` offsets; thumb side +z, the
+  part of the ``Thumb`` end-site offsets across the hand. Bandai-Namco: the rest pose is not a
+  body pose (rotations carry the joint orients), so the axes come from the data, each snapped to
+  the nearest signed coordinate axis: in upright frames, the hips' facing seen in the Head frame
+  is +y and world up is +x (pelvis up: +x); the forearm seen in the hand frame is +x (left) / -x
+  (right); in frames with a hanging forearm the body's forward, where a relaxed thumb points, is
+  +z (left) / -z (right). Each holds for 93-99 % of the 639 clips taken one by one (averaged over
+  a clip's frames), so the rig's constant axes are safe where one clip alone may not be (a head
+  turned for a whole clip). The thumb rule run on CMU gives its rest-pose thumb side for 7 of
+  its 8 hands. Tests check eyes and fingers on real clips.
 - Floor: per frame take the lowest of the four foot joints (ankles, toe bases); the clip is
   shifted in z so that the 5th percentile of that over the clip sits at 0.02 m (the toe-base joint
   height over the floor for a flat foot). Horizontal position is kept as in the file.
@@ -37,13 +40,13 @@ Conventions of the mapping:
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from hsi_sim.mocap.bvh import BvhMotion, read_bvh, resample
+from hsi_sim.paths import mocap_root  # noqa: F401  (re-exported: where the clips are)
 from hsi_sim.skeleton import (
     EYES, FEET, INDEX, INDEX_FINGERS, LEFT_HIP, NUM_JOINTS, PELVIS, RIGHT_HIP, RING_FINGERS, check_joints,
 )
@@ -197,10 +200,3 @@ def load_clip(path: str | Path, fps: float = 30.0) -> np.ndarray:
         return bvh_to_joints(motion, fps)
     except ValueError as err:
         raise ValueError(f"{path}: {err}") from None
-
-
-def mocap_root() -> Path | None:
-    """The mocap folder: ``$HSI_SIM_MOCAP`` if set, else ``<repo>/../shared/mocap``; None if absent."""
-    env = os.environ.get("HSI_SIM_MOCAP")
-    path = Path(env).expanduser() if env else Path(__file__).resolve().parents[2] / ".." / "shared" / "mocap"
-    return path.resolve() if path.is_dir() else None

@@ -1,0 +1,24 @@
+import numpy as np
+import pytest
+
+import hsi_sim  # noqa: F401  (GL backend before mujoco)
+from hsi_sim.humanoid.model import Humanoid
+
+
+@pytest.fixture(scope="session")
+def humanoid() -> Humanoid:
+    return Humanoid()
+
+
+@pytest.fixture(scope="session")
+def fk_motion(humanoid):
+    """(qpos, joints) of 400 frames of random smooth motion made by the humanoid's own FK."""
+    from hsi_sim.humanoid.sampling import random_motion
+
+    qpos = random_motion(humanoid, 400, seed=3)
+    return qpos, humanoid.joints_from_qpos(qpos)
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(0)

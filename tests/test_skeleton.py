@@ -1,0 +1,48 @@
+import numpy as np
+import pytest
+
+from hsi_sim import skeleton as sk
+
+
+def test_layout_is_consistent():
+    assert sk.NUM_JOINTS == 28 and len(sk.PARENTS) == 28 and len(sk.SMPLX_INDEX) == 28
+    assert all(p < i for i, p in enumerate(sk.PARENTS) if i > 0), "parents precede children"
+    assert sk.SMPLX_INDEX[22:] == (23, 24, 25, 34, 40, 49)
+    assert [sk.NAMES[i] for i in sk.INDEX_FINGERS] == ["left_index1", "right_index1"]
+    assert all(sk.MIRROR[sk.MIRROR[i]] == i for i in range(28))
+    assert sk.NAMES[sk.MIRROR[sk.INDEX["left_wrist"]]] == "right_wrist"
+    assert sk.PARENTS[sk.INDEX["left_eye"]] == sk.INDEX["head"]
+    assert sk.PARENTS[sk.INDEX["right_ring1"]] == sk.INDEX["right_wrist"]
+
+
+def test_heading_of_rest_pose_and_turned(humanoid):
+    rest = humanoid.shape.rest
+    assert sk.heading(rest) == pytest.approx(0.0, abs=1e-12)  # faces +x
+    for angle in (0.5, -2.0, 3.0):
+        turned = rest @ sk.yaw_matrix(angle).T
+        assert sk.heading(turned) == pytest.approx(angle, abs=1e-9)
+
+
+def test_canonicalize_round_trip_batched(fk_motion, rng):
+    _, joints = fk_motion
+    windows = joints[:320].reshape(20, 16, 28, 3)
+    windows = windows @ sk.yaw_matrix(rng.uniform(-3, 3)).T + np.array([2.0, -1.0, 0.0])
+    canon, origin, yaw = sk.canonicalize(windows)
+    assert canon.shape == windows.shape and origin.shape == (20, 3) and yaw.shape == (20,)
+    np.testing.assert_allclose(canon[:, 0, sk.PELVIS, :2], 0.0, atol=1e-12)
+    np.testing.assert_allclose(canon[:, 0, sk.PELVIS, 2], windows[:, 0, sk.PELVIS, 2])  # height absolute
+    np.testing.assert_allclose(sk.heading(canon[:, 0]), 0.0, atol=1e-12)
+    np.testing.assert_allclose(sk.uncanonicalize(canon, origin, yaw), windows, atol=1e-12)
+    one, o1, y1 = sk.canonicalize(windows[3])
+    np.testing.assert_allclose(one, canon[3], atol=1e-12)
+
+
+@pytest.mark.parametrize("bad, match", [
+    (np.zeros((4, 27, 3)), "shape"),
+    (np.zeros(3), "shape"),
+    (np.full((2, 28, 3), np.nan), "NaN"),
+    (np.full((2, 28, 3), np.inf), "NaN or infinite"),
+])
+def test_check_joints_rejects_bad_input(bad, match):
+    with pytest.raises(ValueError, match=match):
+        sk.check_joints(bad)
