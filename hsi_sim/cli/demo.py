@@ -64,40 +64,47 @@ def place_in_room(joints: np.ndarray, start_xy: tuple[float, float] = (-4.4, -1.
     return canon
 
 
-def run(args: argparse.Namespace) -> int:
+def render_in_room(fit, path: Path, width: int = 640, height: int = 480, shadows: bool = False):
+    """Render a retargeting result in a simple room sized to its path; returns (mp4 path, stills)."""
+    from tqdm import tqdm
+
     from hsi_sim.humanoid.placement import scene_qpos_index
-    from hsi_sim.humanoid.retarget import retarget
-    from hsi_sim.mocap.to_skeleton import load_clip
-    from hsi_sim.render.video import FollowCamera, TrajectoryRenderer, write_mp4, write_png
+    from hsi_sim.render.video import FollowCamera, TrajectoryRenderer, write_mp4
     from hsi_sim.scene.room import HUMANOID_PREFIX, room_with_humanoid
+
+    reach = np.abs(fit.joints[..., :2]).max(axis=(0, 1))  # room big enough for the clip's path
+    size = (max(6.0, 2.0 * reach[0] + 1.5), max(5.0, 2.0 * reach[1] + 1.5))
+    model, _ = room_with_humanoid(fit.humanoid.shape, size=size)
+    qpos = np.repeat(model.qpos0[None], len(fit.qpos), axis=0)
+    qpos[:, scene_qpos_index(model, fit.humanoid, HUMANOID_PREFIX)] = fit.qpos
+    camera = FollowCamera(azimuth=-105.0)  # from the side of the walk, slightly ahead
+    with TrajectoryRenderer(model, width, height, shadows=shadows, camera=camera,
+                            track_body=HUMANOID_PREFIX + "pelvis") as renderer:
+        frames = tqdm(renderer.frames(qpos), total=len(qpos), desc="render", unit="frame")
+        video, count = write_mp4(frames, path)
+        picks = np.linspace(0, len(qpos) - 1, 4).astype(int)
+        stills = [renderer.frame(qpos[i], snap=True) for i in picks]
+    return video, count, stills
+
+
+def run(args: argparse.Namespace) -> int:
+    from hsi_sim.humanoid.retarget import retarget
+    from hsi_sim.mocap import load_clip
+    from hsi_sim.render.video import write_png
 
     if args.seconds <= 0 or args.width < 16 or args.height < 16:
         raise UserError("--seconds must be positive and --width/--height at least 16 pixels")
     out = _output_dir(args.out)
     clip = _clip_path(args.clip)
     t0 = time.perf_counter()
-    joints = load_clip(clip)[: int(round(args.seconds * 30))]
-    joints = place_in_room(joints)
+    joints = place_in_room(load_clip(clip)[: int(round(args.seconds * 30))])
     fit = retarget(joints)
     t_fit = time.perf_counter() - t0
-    reach = np.abs(joints[..., :2]).max(axis=(0, 1))  # room big enough for the clip's path
-    size = (max(6.0, 2.0 * reach[0] + 1.5), max(5.0, 2.0 * reach[1] + 1.5))
-    model, _ = room_with_humanoid(fit.humanoid.shape, size=size)
-    qpos = np.repeat(model.qpos0[None], len(fit.qpos), axis=0)
-    qpos[:, scene_qpos_index(model, fit.humanoid, HUMANOID_PREFIX)] = fit.qpos
-    from tqdm import tqdm
-
-    camera = FollowCamera(azimuth=-105.0)  # from the side of the walk, slightly ahead
-    with TrajectoryRenderer(model, args.width, args.height, shadows=args.shadows, camera=camera,
-                            track_body=HUMANOID_PREFIX + "pelvis") as renderer:
-        video, count = write_mp4(tqdm(renderer.frames(qpos), total=len(qpos), desc="render", unit="frame"),
-                                 out / "demo.mp4")
-        picks = np.linspace(0, len(qpos) - 1, 4).astype(int)
-        tiles = [renderer.frame(qpos[i], snap=True) for i in picks]
+    video, count, tiles = render_in_room(fit, out / "demo.mp4", args.width, args.height, args.shadows)
     sheet = np.concatenate([np.concatenate(tiles[:2], axis=1), np.concatenate(tiles[2:], axis=1)], axis=0)
     png = write_png(sheet, out / "demo.png")
     print(f"clip      {clip} ({len(joints)} frames at 30 fps)")
-    print(f"humanoid  height {fit.humanoid.shape.height:.3f} m (bone lengths fitted to the clip)")
+    print(f"humanoid  estimated height {fit.humanoid.shape.height:.2f} m (bones and rigid parts fitted to the clip)")
     print(f"retarget  mean joint error {fit.mean_error_mm:.2f} mm, max {fit.error.max() * 1000:.1f} mm, {t_fit:.2f} s")
     print(f"video     {video} ({count} frames)")
     print(f"picture   {png}")

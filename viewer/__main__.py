@@ -1,0 +1,5 @@
+import sys
+
+from viewer.play import main
+
+sys.exit(main())
