@@ -22,3 +22,18 @@ def fk_motion(humanoid):
 @pytest.fixture
 def rng():
     return np.random.default_rng(0)
+
+
+_passed = 0
+
+
+def pytest_runtest_logreport(report):
+    global _passed
+    if report.when == "call" and report.passed:
+        _passed += 1
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """No test executed (everything skipped or deselected) is a failure, not a green run."""
+    if exitstatus == 0 and _passed == 0:
+        session.exitstatus = 5
