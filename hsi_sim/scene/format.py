@@ -1,0 +1,36 @@
+"""Names of the scene format's conventions (docs/scene-format.md) and its geom groups."""
+
+from __future__ import annotations
+
+import re
+
+ROOM_TYPE_TEXT = "hsi:room_type"
+BOUNDS_NUMERIC = "hsi:bounds"
+CATEGORY_PREFIX = "hsi:category:"
+ANCHOR_KINDS = ("sit", "lie", "grasp", "place")
+ROOM_TYPES = ("bedroom", "living_room", "office", "kitchen", "dining_room", "shop")
+
+#: geom groups: static scenery and furniture, dynamic objects (the humanoid uses 2)
+STATIC_GROUP = 0
+DYNAMIC_GROUP = 1
+HUMANOID_PREFIX = "humanoid/"
+HANDS = ("left_wrist", "right_wrist")
+
+_ANCHOR = re.compile(r"^(?P<body>.+):(?P<kind>sit|lie|grasp|place)(?:_(?P<n>\d+))?$")
+_TRAILING_NUMBER = re.compile(r"_\d+$")
+
+
+def parse_anchor(site_name: str) -> tuple[str, str] | None:
+    """(body, kind) of an anchor site name ``BODY:KIND[_n]``, else None."""
+    m = _ANCHOR.match(site_name)
+    return (m["body"], m["kind"]) if m else None
+
+
+def default_category(body_name: str) -> str:
+    """Category of a body without an explicit one: its name without a trailing ``_<number>``."""
+    return _TRAILING_NUMBER.sub("", body_name)
+
+
+def weld_name(hand: str, obj: str) -> str:
+    """Name of the inactive weld between a humanoid hand body and a dynamic object."""
+    return f"grasp:{hand}:{obj}"

@@ -1,0 +1,249 @@
+"""Static occupancy grid of a scene from vertical ray columns, cached on disk, with a signed
+distance field.
+
+Grid: voxels of ``voxel`` metres (2 cm by default) over the room bounds in x/y and
+z in [0, height]; voxel (i, j, k) has its centre at origin + (i, j, k + 1/2) * voxel ... with
+origin the (xmin, ymin, 0) corner, i.e. centre = origin + ((i, j, k) + 0.5) * voxel.
+A voxel is occupied when its centre is inside a static geom (geom group 0).
+
+Build: for every static geom and every column (x, y of voxel centres) under the geom's world
+bounding box, rays are cast down the column at that geom alone (``mju_rayGeom`` for
+primitives, ``mj_rayMesh`` for meshes, which hits the real triangles). Each hit is a surface
+crossing; restarting the ray just past it finds the next one, and the crossings pair up by
+parity into (entry, exit) intervals; the voxel centres inside an interval are occupied. Planes
+(the floor) are the half space below them, which the grid (z >= 0) does not contain.
+
+Cache: ``<cache>/occupancy/<key>.npz`` where the key hashes the static geoms as compiled
+(types, sizes, world poses, mesh vertices and faces), the bounds, voxel size and height, and a
+format version, so any change to the scene gives a new key.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from scipy import ndimage
+
+from hsi_sim.paths import cache_dir
+from hsi_sim.scene import format as fmt
+
+FORMAT_VERSION = 1
+_DOWN = np.array([0.0, 0.0, -1.0])
+_EPS = 1e-7
+
+
+@dataclass
+class OccupancyGrid:
+    """Boolean voxels ``occupied[i, j, k]`` (x, y, z) with ``origin`` (3,) corner and ``voxel`` size (m)."""
+
+    occupied: np.ndarray
+    origin: np.ndarray
+    voxel: float
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        return tuple(self.occupied.shape)
+
+    @property
+    def extent(self) -> np.ndarray:
+        """Upper corner (3,) of the grid, m."""
+        return self.origin + np.array(self.occupied.shape) * self.voxel
+
+    def centres(self, axis: int) -> np.ndarray:
+        """Voxel-centre coordinates along ``axis`` (0 x, 1 y, 2 z)."""
+        return self.origin[axis] + (np.arange(self.occupied.shape[axis]) + 0.5) * self.voxel
+
+    def indices(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Voxel indices (N, 3) of points (N, 3) and a mask of those inside the grid."""
+        idx = np.floor((np.asarray(points) - self.origin) / self.voxel).astype(np.int64)
+        inside = np.all((idx >= 0) & (idx < np.array(self.occupied.shape)), axis=-1)
+        return idx, inside
+
+    def lookup(self, points: np.ndarray, outside: bool = True) -> np.ndarray:
+        """Occupancy (N,) of the voxels holding ``points``; ``outside`` for points off the grid."""
+        idx, inside = self.indices(points)
+        out = np.full(idx.shape[:-1], outside, dtype=bool)
+        i = idx[inside]
+        out[inside] = self.occupied[i[:, 0], i[:, 1], i[:, 2]]
+        return out
+
+    # -- signed distance ------------------------------------------------------------------------
+    def sdf(self, truncation: float = 0.3) -> np.ndarray:
+        """Signed distance (m, float32) at voxel centres, truncated to +``truncation`` away from
+        geometry: + outside (distance to the nearest occupied centre minus half a voxel), -
+        inside (minus the distance to the nearest free centre, plus half a voxel). Euclidean
+        distance transforms on the bounding box of each connected occupied region, padded by the
+        truncation, so the cost follows the furniture rather than the room. Computed once."""
+        cached = getattr(self, "_sdf", None)
+        if cached is not None and self._sdf_truncation == truncation:
+            return cached
+        occ = self.occupied
+        field = np.full(occ.shape, truncation, dtype=np.float32)
+        labels, _ = ndimage.label(occ)
+        pad = int(np.ceil(truncation / self.voxel)) + 1
+        half = 0.5 * self.voxel
+        for k, box in enumerate(ndimage.find_objects(labels), start=1):
+            crop = tuple(slice(max(b.start - pad, 0), min(b.stop + pad, n)) for b, n in zip(box, occ.shape))
+            sub = occ[crop]
+            own = labels[crop] == k
+            outside = ndimage.distance_transform_edt(~sub) * self.voxel - half
+            inside = ndimage.distance_transform_edt(sub) * self.voxel - half
+            region = field[crop]
+            free = ~sub
+            region[free] = np.minimum(region[free], outside[free])
+            region[own] = -inside[own]
+        self._sdf, self._sdf_truncation = field, truncation
+        return field
+
+    def signed_distance(self, points: np.ndarray) -> np.ndarray:
+        """Signed distance (N,) in metres of world points to the static geometry (negative =
+        penetration), trilinear between voxel centres; the floor plane is not part of it (use
+        z for the floor). Points off the grid get the value of the nearest grid cell."""
+        field = self.sdf()
+        p = (np.asarray(points, dtype=np.float64) - self.origin) / self.voxel - 0.5
+        upper = np.array(field.shape) - 1
+        p = np.clip(p, 0.0, upper)
+        i0 = np.minimum(np.floor(p).astype(np.int64), np.maximum(upper - 1, 0))
+        t = p - i0
+        out = np.zeros(p.shape[0])
+        for dx in (0, 1):
+            for dy in (0, 1):
+                for dz in (0, 1):
+                    w = ((t[:, 0] if dx else 1 - t[:, 0]) * (t[:, 1] if dy else 1 - t[:, 1])
+                         * (t[:, 2] if dz else 1 - t[:, 2]))
+                    ix = np.minimum(i0 + (dx, dy, dz), upper)
+                    out += w * field[ix[:, 0], ix[:, 1], ix[:, 2]]
+        return out
+
+    # -- storage --------------------------------------------------------------------------------
+    def save(self, path: str | os.PathLike) -> Path:
+        """Atomic, compressed (bit-packed) ``.npz``."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.stem}.partial.npz")
+        np.savez_compressed(tmp, bits=np.packbits(self.occupied.ravel()), shape=np.array(self.occupied.shape),
+                            origin=self.origin, voxel=np.float64(self.voxel), version=np.int64(FORMAT_VERSION))
+        os.replace(tmp, path)
+        return path
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> "OccupancyGrid":
+        with np.load(path, allow_pickle=False) as f:
+            if int(f["version"]) != FORMAT_VERSION:
+                raise ValueError(f"occupancy cache {path} has format {int(f['version'])}, expected {FORMAT_VERSION}")
+            shape = tuple(int(s) for s in f["shape"])
+            occ = np.unpackbits(f["bits"], count=int(np.prod(shape))).astype(bool).reshape(shape)
+            return cls(occ, f["origin"].astype(np.float64), float(f["voxel"]))
+
+
+# -- building --------------------------------------------------------------------------------------
+def static_geoms(model: mujoco.MjModel, groups: tuple[int, ...] = (fmt.STATIC_GROUP,)) -> np.ndarray:
+    """Ids of the geoms that make the static occupancy (given groups, bodies without joints)."""
+    ids = []
+    for g in range(model.ngeom):
+        if model.geom_group[g] not in groups:
+            continue
+        b = model.geom_bodyid[g]
+        moving = False
+        while b != 0:
+            moving |= model.body_jntnum[b] > 0
+            b = model.body_parentid[b]
+        if not moving:
+            ids.append(g)
+    return np.array(ids, dtype=np.int64)
+
+
+def _world_aabb(model: mujoco.MjModel, data: mujoco.MjData, g: int) -> tuple[np.ndarray, np.ndarray]:
+    c, h = model.geom_aabb[g][:3], model.geom_aabb[g][3:]
+    corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * h + c
+    world = corners @ data.geom_xmat[g].reshape(3, 3).T + data.geom_xpos[g]
+    return world.min(0), world.max(0)
+
+
+def _crossings(model: mujoco.MjModel, data: mujoco.MjData, g: int, top: np.ndarray, span: float) -> list[float]:
+    """Heights of all surface crossings of geom ``g`` by the downward ray from ``top``."""
+    mesh = model.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH
+    pos, mat, size, gtype = data.geom_xpos[g], data.geom_xmat[g], model.geom_size[g], int(model.geom_type[g])
+    hits: list[float] = []
+    start = top.copy()
+    travelled = 0.0
+    for _ in range(64):
+        d = mujoco.mj_rayMesh(model, data, g, start, _DOWN) if mesh else mujoco.mju_rayGeom(pos, mat, size, start, _DOWN, gtype)
+        if d < 0 or travelled + d > span:
+            break
+        travelled += d
+        hits.append(top[2] - travelled)
+        travelled += _EPS
+        start = top - np.array([0.0, 0.0, travelled])
+    return hits
+
+
+def build_grid(model: mujoco.MjModel, data: mujoco.MjData, bounds: np.ndarray, voxel: float = 0.02,
+               height: float = 2.4, groups: tuple[int, ...] = (fmt.STATIC_GROUP,), progress: bool = False) -> OccupancyGrid:
+    """Occupancy of the static geoms over ``bounds`` (xmin, ymin, xmax, ymax) and z in [0, height]."""
+    x0, y0, x1, y1 = (float(b) for b in bounds)
+    shape = (int(np.ceil((x1 - x0) / voxel - 1e-9)), int(np.ceil((y1 - y0) / voxel - 1e-9)), int(np.ceil(height / voxel - 1e-9)))
+    origin = np.array([x0, y0, 0.0])
+    occ = np.zeros(shape, dtype=bool)
+    grid = OccupancyGrid(occ, origin, voxel)
+    xs, ys, zs = grid.centres(0), grid.centres(1), grid.centres(2)
+    top_z = height + 1.0
+    geoms = [g for g in static_geoms(model, groups) if model.geom_type[g] != mujoco.mjtGeom.mjGEOM_PLANE]
+    iterator = geoms
+    if progress:
+        from tqdm import tqdm
+
+        iterator = tqdm(geoms, desc="occupancy", unit="geom")
+    for g in iterator:
+        lo, hi = _world_aabb(model, data, g)
+        if hi[2] < 0 or lo[2] > height:
+            continue
+        ia, ib = np.searchsorted(xs, lo[0] - 1e-9), np.searchsorted(xs, hi[0] + 1e-9)
+        ja, jb = np.searchsorted(ys, lo[1] - 1e-9), np.searchsorted(ys, hi[1] + 1e-9)
+        span = top_z - min(lo[2], 0.0) + 1.0
+        for i in range(ia, ib):
+            for j in range(ja, jb):
+                hits = _crossings(model, data, g, np.array([xs[i], ys[j], top_z]), span)
+                for enter, leave in zip(hits[0::2], hits[1::2]):  # parity: entry, exit, entry, ...
+                    ka, kb = np.searchsorted(zs, leave), np.searchsorted(zs, enter, side="right")
+                    occ[i, j, ka:kb] = True
+    return grid
+
+
+def cache_key(model: mujoco.MjModel, data: mujoco.MjData, bounds: np.ndarray, voxel: float, height: float,
+              groups: tuple[int, ...] = (fmt.STATIC_GROUP,)) -> str:
+    """Hash of everything the static grid depends on."""
+    h = hashlib.sha256()
+    h.update(f"v{FORMAT_VERSION}|{voxel:.6f}|{height:.6f}|{groups}|".encode())
+    h.update(np.round(np.asarray(bounds, dtype=np.float64), 9).tobytes())
+    for g in static_geoms(model, groups):
+        h.update(np.array([model.geom_type[g], model.geom_dataid[g]], dtype=np.int64).tobytes())
+        h.update(np.round(np.concatenate([model.geom_size[g], data.geom_xpos[g], data.geom_xmat[g]]), 9).tobytes())
+        if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH:
+            m = model.geom_dataid[g]
+            va, vn = model.mesh_vertadr[m], model.mesh_vertnum[m]
+            fa, fn = model.mesh_faceadr[m], model.mesh_facenum[m]
+            h.update(np.round(model.mesh_vert[va: va + vn], 9).tobytes())
+            h.update(model.mesh_face[fa: fa + fn].tobytes())
+    return h.hexdigest()[:24]
+
+
+def scene_grid(model: mujoco.MjModel, data: mujoco.MjData, bounds: np.ndarray, voxel: float = 0.02,
+               height: float = 2.4, cache: bool = True, progress: bool = False) -> OccupancyGrid:
+    """The static grid, from the disk cache when its key matches, else built (and cached)."""
+    if not cache:
+        return build_grid(model, data, bounds, voxel, height, progress=progress)
+    path = cache_dir() / "occupancy" / f"{cache_key(model, data, bounds, voxel, height)}.npz"
+    if path.is_file():
+        try:
+            return OccupancyGrid.load(path)
+        except (OSError, ValueError, KeyError):
+            path.unlink(missing_ok=True)  # unreadable cache entry: rebuild it
+    grid = build_grid(model, data, bounds, voxel, height, progress=progress)
+    grid.save(path)
+    return grid
