@@ -7,10 +7,11 @@ origin the (xmin, ymin, 0) corner, i.e. centre = origin + ((i, j, k) + 0.5) * vo
 A voxel is occupied when its centre is inside a static geom (geom group 0).
 
 Build: for every static geom and every column (x, y of voxel centres) under the geom's world
-bounding box, rays are cast down the column at that geom alone (``mju_rayGeom`` for
-primitives, ``mj_rayMesh`` for meshes, which hits the real triangles). Each hit is a surface
-crossing; restarting the ray just past it finds the next one, and the crossings pair up by
-parity into (entry, exit) intervals; the voxel centres inside an interval are occupied. Planes
+bounding box, rays are cast along the column at that geom alone (``mju_rayGeom`` for
+primitives, ``mj_rayMesh`` for meshes, which hits the real triangles). A convex geom's entry
+is the first hit from above and its exit the first hit from below; for a non-convex mesh every
+crossing of the downward ray is found (restarting just past each hit) and the crossings pair
+up by parity into (entry, exit) intervals. The voxel centres inside an interval are occupied. Planes
 (the floor) are the half space below them, which the grid (z >= 0) does not contain.
 
 Cache: ``<cache>/occupancy/<key>.npz`` where the key hashes the static geoms as compiled
@@ -165,22 +166,56 @@ def _world_aabb(model: mujoco.MjModel, data: mujoco.MjData, g: int) -> tuple[np.
     return world.min(0), world.max(0)
 
 
-def _crossings(model: mujoco.MjModel, data: mujoco.MjData, g: int, top: np.ndarray, span: float) -> list[float]:
-    """Heights of all surface crossings of geom ``g`` by the downward ray from ``top``."""
-    mesh = model.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH
-    pos, mat, size, gtype = data.geom_xpos[g], data.geom_xmat[g], model.geom_size[g], int(model.geom_type[g])
-    hits: list[float] = []
-    start = top.copy()
-    travelled = 0.0
-    for _ in range(64):
-        d = mujoco.mj_rayMesh(model, data, g, start, _DOWN) if mesh else mujoco.mju_rayGeom(pos, mat, size, start, _DOWN, gtype)
-        if d < 0 or travelled + d > span:
+#: horizontal offset (m) of mesh rays from the column centre: rays exactly through mesh edges or
+#: vertices (common on symmetric meshes) can slip between triangles; 1 um moves off them
+_MESH_JITTER = np.array([1.1e-6, 0.7e-6, 0.0])
+
+
+def _cast(model: mujoco.MjModel, data: mujoco.MjData, g: int, start: np.ndarray, vec: np.ndarray) -> float:
+    if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH:
+        return mujoco.mj_rayMesh(model, data, g, start + _MESH_JITTER, vec)
+    return mujoco.mju_rayGeom(data.geom_xpos[g], data.geom_xmat[g], model.geom_size[g], start, vec,
+                              int(model.geom_type[g]))
+
+
+def _intervals(model: mujoco.MjModel, data: mujoco.MjData, g: int, x: float, y: float, top: float,
+               bottom: float, convex: bool) -> list[tuple[float, float]]:
+    """(low, high) heights where the vertical line at (x, y) is inside geom ``g``.
+
+    Convex geoms: the first hit of a ray cast down from ``top`` is the entry, of a ray cast up
+    from ``bottom`` the exit. Other meshes: all crossings of the downward ray (restarting just
+    past each hit), paired by parity into (entry, exit)."""
+    down, up = np.array([0.0, 0.0, -1.0]), np.array([0.0, 0.0, 1.0])
+    start = np.array([x, y, top])
+    d = _cast(model, data, g, start, down)
+    if d < 0:
+        return []
+    if convex:
+        u = _cast(model, data, g, np.array([x, y, bottom]), up)
+        return [(bottom + u, top - d)] if u >= 0 and bottom + u <= top - d else []
+    hits, travelled = [top - d], d + _EPS
+    for _ in range(63):
+        d = _cast(model, data, g, start - travelled * up, down)
+        if d < 0:
             break
         travelled += d
-        hits.append(top[2] - travelled)
+        hits.append(top - travelled)
         travelled += _EPS
-        start = top - np.array([0.0, 0.0, travelled])
-    return hits
+    return [(leave, enter) for enter, leave in zip(hits[0::2], hits[1::2])]
+
+
+def _is_convex(model: mujoco.MjModel, g: int) -> bool:
+    """Primitives are convex; a mesh is when its volume equals its convex hull's (0.1 %)."""
+    if model.geom_type[g] != mujoco.mjtGeom.mjGEOM_MESH:
+        return True
+    from scipy.spatial import ConvexHull
+
+    m = model.geom_dataid[g]
+    v = model.mesh_vert[model.mesh_vertadr[m]: model.mesh_vertadr[m] + model.mesh_vertnum[m]].astype(np.float64)
+    f = model.mesh_face[model.mesh_faceadr[m]: model.mesh_faceadr[m] + model.mesh_facenum[m]]
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    volume = abs(np.einsum("ij,ij->i", a, np.cross(b, c)).sum()) / 6.0
+    return volume >= 0.999 * ConvexHull(v).volume
 
 
 def build_grid(model: mujoco.MjModel, data: mujoco.MjData, bounds: np.ndarray, voxel: float = 0.02,
@@ -205,12 +240,12 @@ def build_grid(model: mujoco.MjModel, data: mujoco.MjData, bounds: np.ndarray, v
             continue
         ia, ib = np.searchsorted(xs, lo[0] - 1e-9), np.searchsorted(xs, hi[0] + 1e-9)
         ja, jb = np.searchsorted(ys, lo[1] - 1e-9), np.searchsorted(ys, hi[1] + 1e-9)
-        span = top_z - min(lo[2], 0.0) + 1.0
+        bottom = min(lo[2], 0.0) - 1.0
+        convex = _is_convex(model, g)
         for i in range(ia, ib):
             for j in range(ja, jb):
-                hits = _crossings(model, data, g, np.array([xs[i], ys[j], top_z]), span)
-                for enter, leave in zip(hits[0::2], hits[1::2]):  # parity: entry, exit, entry, ...
-                    ka, kb = np.searchsorted(zs, leave), np.searchsorted(zs, enter, side="right")
+                for low, high in _intervals(model, data, g, xs[i], ys[j], top_z, bottom, convex):
+                    ka, kb = np.searchsorted(zs, low), np.searchsorted(zs, high, side="right")
                     occ[i, j, ka:kb] = True
     return grid
 
