@@ -2,7 +2,9 @@
 
 22 bodies in the SMPL tree (named after the joint at their origin), a free joint on the pelvis and
 a ball joint with a cone limit (maximum rotation angle from rest, radians) on every other body.
-Capsule and box geoms in :data:`GEOM_GROUP`, density 1000 kg/m^3, so every moving body has mass.
+Capsule, ellipsoid and box geoms in :data:`GEOM_GROUP`, density 1000 kg/m^3, so every moving
+body has mass; their collision bits (``hsi_sim.collision.HUMANOID_COLLISION``) never meet each other,
+so the kinematic body does not collide with itself.
 A site at each of the 28 joints, named like :data:`hsi_sim.skeleton.NAMES`; the eye and finger
 sites are fixed in the head and hand frames. Every body frame is world-aligned in the rest pose,
 so a ball joint's quaternion is the body's rotation relative to its parent from the T-pose.
@@ -15,6 +17,7 @@ import numpy as np
 
 from hsi_sim import skeleton as sk
 from hsi_sim.humanoid.shape import BodyShape
+from hsi_sim.collision import HUMANOID_COLLISION
 
 #: geom group of the humanoid's geoms (scene geoms use 0 and 1), for ray casts and checks
 GEOM_GROUP = 2
@@ -37,17 +40,22 @@ def joint_limit(name: str) -> float:
     return float(np.deg2rad(JOINT_LIMIT_DEG[key]))
 
 
-def _capsule(body: mujoco.MjsBody, a: np.ndarray, b: np.ndarray, radius: float, rgba) -> None:
-    g = body.add_geom(type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=np.concatenate([a, b]),
-                      size=[radius, 0, 0], rgba=rgba, group=GEOM_GROUP)
+def _geom(body: mujoco.MjsBody, **kwargs) -> mujoco.MjsGeom:
+    """A humanoid geom: group GEOM_GROUP, collision bits that never meet the humanoid's own."""
+    contype, conaffinity = HUMANOID_COLLISION
+    g = body.add_geom(group=GEOM_GROUP, contype=contype, conaffinity=conaffinity, **kwargs)
     g.name = f"{body.name}_geom"
+    return g
+
+
+def _capsule(body: mujoco.MjsBody, a: np.ndarray, b: np.ndarray, radius: float, rgba) -> None:
+    _geom(body, type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=np.concatenate([a, b]), size=[radius, 0, 0], rgba=rgba)
 
 
 def _box(body: mujoco.MjsBody, center: np.ndarray, half: np.ndarray, rgba, quat=None) -> None:
-    g = body.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, pos=center, size=half, rgba=rgba, group=GEOM_GROUP)
+    g = _geom(body, type=mujoco.mjtGeom.mjGEOM_BOX, pos=center, size=half, rgba=rgba)
     if quat is not None:
         g.quat = quat
-    g.name = f"{body.name}_geom"
 
 
 def _add_geoms(body: mujoco.MjsBody, j: int, shape: BodyShape) -> None:
@@ -55,24 +63,19 @@ def _add_geoms(body: mujoco.MjsBody, j: int, shape: BodyShape) -> None:
     name, s, off, rest = sk.NAMES[j], shape.scale, shape.offsets, shape.rest
     kids = [c for c in sk.children(j) if c < sk.NUM_BODY_JOINTS]
     key = name.removeprefix("left_").removeprefix("right_")
-    side = 1.0 if name.startswith("left_") else -1.0
     if key in ("pelvis", "spine1", "spine2", "spine3"):
         # torso: overlapping ellipsoids (half sizes x, y, z) between this joint and the next
         top = off[sk.INDEX["spine1"]] if key == "pelvis" else off[kids[0]]
         half = {"pelvis": (0.105, 0.165, 0.115), "spine1": (0.1, 0.158, 0.11),
                 "spine2": (0.105, 0.162, 0.11), "spine3": (0.11, 0.168, 0.135)}[key]
         center = 0.5 * top + np.array([0.0, 0.0, {"pelvis": -0.045, "spine3": -0.03}.get(key, 0.0) * s])
-        g = body.add_geom(type=mujoco.mjtGeom.mjGEOM_ELLIPSOID, size=np.array(half) * s, pos=center,
-                          rgba=CLOTH_RGBA, group=GEOM_GROUP)
-        g.name = f"{name}_geom"
+        _geom(body, type=mujoco.mjtGeom.mjGEOM_ELLIPSOID, size=np.array(half) * s, pos=center, rgba=CLOTH_RGBA)
     elif key == "neck":
         _capsule(body, np.zeros(3), 0.7 * off[sk.INDEX["head"]], 0.05 * s, SKIN_RGBA)
     elif key == "head":
         eyes = np.mean([off[e] for e in sk.EYES], axis=0)
-        g = body.add_geom(type=mujoco.mjtGeom.mjGEOM_ELLIPSOID, size=np.array([0.1, 0.085, 0.11]) * s,
-                          pos=np.array([eyes[0] - 0.085 * s, 0.0, eyes[2] - 0.025 * s]),
-                          rgba=SKIN_RGBA, group=GEOM_GROUP)
-        g.name = f"{name}_geom"
+        _geom(body, type=mujoco.mjtGeom.mjGEOM_ELLIPSOID, size=np.array([0.1, 0.085, 0.11]) * s,
+              pos=np.array([eyes[0] - 0.085 * s, 0.0, eyes[2] - 0.025 * s]), rgba=SKIN_RGBA)
     elif key in ("collar", "shoulder", "elbow", "hip", "knee"):
         radius = {"collar": 0.045, "shoulder": 0.046, "elbow": 0.038, "hip": 0.068, "knee": 0.05}[key] * s
         bone = off[kids[0]]
@@ -102,7 +105,6 @@ def _add_geoms(body: mujoco.MjsBody, j: int, shape: BodyShape) -> None:
              np.array([0.035 * s, 0.045 * s, 0.5 * (0.012 * s - bottom_z)]), (0.2, 0.2, 0.2, 1))
     else:  # pragma: no cover - every body is covered above
         raise AssertionError(name)
-    del side
 
 
 def build_humanoid_spec(shape: BodyShape | None = None, name: str = "humanoid") -> mujoco.MjSpec:

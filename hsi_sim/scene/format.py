@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import re
 
+from hsi_sim.collision import GRASPED_COLLISION, HUMANOID_COLLISION, OBJECT_COLLISION, STATIC_COLLISION  # noqa: F401
+
 ROOM_TYPE_TEXT = "hsi:room_type"
 BOUNDS_NUMERIC = "hsi:bounds"
 CATEGORY_PREFIX = "hsi:category:"
@@ -14,6 +16,9 @@ ROOM_TYPES = ("bedroom", "living_room", "office", "kitchen", "dining_room", "sho
 STATIC_GROUP = 0
 DYNAMIC_GROUP = 1
 HUMANOID_PREFIX = "humanoid/"
+
+#: weld stiffness (solref: time constant s, damping ratio) for grasped objects
+WELD_SOLREF = (0.005, 1.0)
 HANDS = ("left_wrist", "right_wrist")
 
 _ANCHOR = re.compile(r"^(?P<body>.+):(?P<kind>sit|lie|grasp|place)(?:_(?P<n>\d+))?$")

@@ -97,6 +97,43 @@ class Scene:
         mujoco.mj_forward(self.model, data)
         return data
 
+    def grasp(self, data: mujoco.MjData, hand: str, obj: str) -> None:
+        """Weld ``obj`` to ``hand`` (a name in format.HANDS) at their current relative pose; while
+        held it does not collide with the humanoid (format.GRASPED_COLLISION)."""
+        eq = self._weld(hand, obj)
+        m = self.model
+        h, o = m.body(fmt.HUMANOID_PREFIX + hand).id, m.body(obj).id
+        rot_h = data.xmat[h].reshape(3, 3)
+        rel_pos = rot_h.T @ (data.xpos[o] - data.xpos[h])  # the object's pose in the hand frame
+        rel_quat = np.empty(4)
+        mujoco.mju_mat2Quat(rel_quat, (rot_h.T @ data.xmat[o].reshape(3, 3)).ravel())
+        m.eq_data[eq, :3] = 0.0  # anchor at the object's origin (body2)
+        m.eq_data[eq, 3:6] = rel_pos
+        m.eq_data[eq, 6:10] = rel_quat
+        m.eq_data[eq, 10] = 1.0
+        data.eq_active[eq] = 1
+        self._set_collision(obj, fmt.GRASPED_COLLISION)
+
+    def release(self, data: mujoco.MjData, hand: str, obj: str) -> None:
+        """Switch the weld off: the object is left to physics (and collides with the body again)."""
+        data.eq_active[self._weld(hand, obj)] = 0
+        self._set_collision(obj, fmt.OBJECT_COLLISION)
+
+    def _set_collision(self, obj: str, bits: tuple[int, int]) -> None:
+        m = self.model
+        b = m.body(obj).id
+        geoms = np.flatnonzero(m.geom_bodyid == b)
+        geoms = geoms[(m.geom_contype[geoms] | m.geom_conaffinity[geoms]) != 0]
+        m.geom_contype[geoms], m.geom_conaffinity[geoms] = bits
+
+    def _weld(self, hand: str, obj: str) -> int:
+        try:
+            return self.welds[(hand, obj)]
+        except KeyError:
+            movable = ", ".join(o.name for o in self.index.dynamic_objects) or "none"
+            raise UserError(f"cannot grasp {obj!r} with {hand!r}; hands: {', '.join(fmt.HANDS)}; "
+                            f"dynamic objects: {movable}") from None
+
     def object(self, name: str) -> SceneObject:
         try:
             return self.index.objects[name]
@@ -145,8 +182,8 @@ def _read_spec(path: Path) -> mujoco.MjSpec:
 def _texts(model: mujoco.MjModel) -> dict[str, str]:
     out = {}
     for i in range(model.ntext):
-        t = model.text(i)
-        out[t.name] = bytes(model.text_data[model.text_adr[i]: model.text_adr[i] + model.text_size[i]]).rstrip(b"\0").decode()
+        name = bytes(model.names[model.name_textadr[i]:]).split(b"\0", 1)[0].decode()
+        out[name] = bytes(model.text_data[model.text_adr[i]: model.text_adr[i] + model.text_size[i]]).rstrip(b"\0").decode()
     return out
 
 
@@ -230,15 +267,21 @@ def _root_body(model: mujoco.MjModel, b: int) -> int:
 
 # -- composing ---------------------------------------------------------------------------------
 def _assign_groups(spec: mujoco.MjSpec) -> None:
-    """Dynamic objects' geoms -> group 1, every other scene geom -> group 0."""
+    """Dynamic objects' geoms -> group 1, every other scene geom -> group 0, and collision bits
+    (format.*_COLLISION) for geoms that collide at all."""
+    def set_geom(g: mujoco.MjsGeom, dynamic: bool) -> None:
+        g.group = fmt.DYNAMIC_GROUP if dynamic else fmt.STATIC_GROUP
+        if g.contype or g.conaffinity:
+            g.contype, g.conaffinity = fmt.OBJECT_COLLISION if dynamic else fmt.STATIC_COLLISION
+
     def walk(body: mujoco.MjsBody, dynamic: bool) -> None:
         for g in body.geoms:
-            g.group = fmt.DYNAMIC_GROUP if dynamic else fmt.STATIC_GROUP
+            set_geom(g, dynamic)
         for child in body.bodies:
             walk(child, dynamic)
 
     for g in spec.worldbody.geoms:
-        g.group = fmt.STATIC_GROUP
+        set_geom(g, False)
     for body in spec.worldbody.bodies:
         free = any(j.type == mujoco.mjtJoint.mjJNT_FREE for j in body.joints)
         walk(body, free)
@@ -256,6 +299,7 @@ def compose(spec: mujoco.MjSpec, shape: BodyShape | None = None) -> tuple[mujoco
                                    objtype=mujoco.mjtObj.mjOBJ_BODY)
             eq.name = fmt.weld_name(hand, obj)
             eq.active = False
+            eq.solref = fmt.WELD_SOLREF
             pairs.append((hand, obj))
     return spec, pairs
 

@@ -1,0 +1,84 @@
+import mujoco
+import numpy as np
+import pytest
+
+from hsi_sim.errors import UserError
+from hsi_sim.scene import load_scene
+from hsi_sim.scene.navigation import WalkableMap
+from hsi_sim.scene.occupancy import build_grid
+from hsi_sim.scene.room import build_room
+
+
+@pytest.fixture(scope="module")
+def blocked_room():
+    """A 6 x 4 m room with a long table across the middle, leaving a gap at one end."""
+    spec = build_room(size=(6.0, 4.0), furnished=False)
+    t = spec.worldbody.add_body(name="table_1", pos=[0.0, -0.4, 0.0])
+    t.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.4, 1.6, 0.37], pos=[0, 0, 0.37])
+    scene = load_scene(spec)
+    grid = build_grid(scene.model, scene.make_data(), scene.index.bounds, height=2.0)
+    return WalkableMap.from_grid(grid)
+
+
+def test_path_goes_around_a_blocking_table(blocked_room):
+    nav = blocked_room
+    start, goal = np.array([-2.0, -0.5]), np.array([2.0, -0.5])
+    assert nav.is_walkable(start) and nav.is_walkable(goal)
+    assert not nav.line_walkable(start, goal)  # the table is in the way
+    path = nav.shortest_path(start, goal)
+    np.testing.assert_allclose(path[0], start)
+    np.testing.assert_allclose(path[-1], goal)
+    assert all(nav.line_walkable(a, b) for a, b in zip(path[:-1], path[1:]))
+    assert path[:, 1].max() > 1.2 + 0.25 - 0.05  # around the free end of the table (y > 1.2)
+    length = np.linalg.norm(np.diff(path, axis=0), axis=1).sum()
+    assert 5.0 < length < 7.0
+
+
+def test_clearance_from_furniture_and_walls(blocked_room):
+    nav = blocked_room
+    assert not nav.is_walkable(np.array([0.0, 0.0]))  # on the table
+    assert not nav.is_walkable(np.array([0.55, 0.0]))  # 0.15 m from its side: too close
+    assert nav.is_walkable(np.array([0.75, 0.0]))
+    assert not nav.is_walkable(np.array([2.85, 1.0]))  # against the wall
+
+
+def test_subgoal_is_straight_walkable_towards_the_goal(blocked_room):
+    nav = blocked_room
+    start, goal = np.array([-2.0, -0.5]), np.array([2.0, -0.5])
+    path = nav.shortest_path(start, goal)
+    sub = nav.subgoal(start, path, lookahead=1.5)
+    assert nav.line_walkable(start, sub)
+    assert 0.5 < np.linalg.norm(sub - start) <= 1.5 + 1e-9
+    open_goal = np.array([-2.0, 1.0])
+    sub2 = nav.subgoal(start, nav.shortest_path(start, open_goal), lookahead=3.0)
+    np.testing.assert_allclose(sub2, open_goal, atol=0.03)
+
+
+def test_clear_errors_for_bad_goals(blocked_room):
+    nav = blocked_room
+    with pytest.raises(UserError, match="inside furniture"):
+        nav.shortest_path(np.array([-2.0, -0.5]), np.array([0.0, 0.0]))
+    with pytest.raises(UserError, match="start"):
+        nav.shortest_path(np.array([0.0, 0.0]), np.array([2.0, -0.5]))
+    with pytest.raises(UserError, match="off the floor|inside furniture"):
+        nav.shortest_path(np.array([-2.0, -0.5]), np.array([9.0, 9.0]))
+    snapped = nav.shortest_path(np.array([-2.0, -0.5]), np.array([0.55, 0.0]), snap=0.4)
+    assert nav.is_walkable(snapped[-1])
+
+
+def test_unreachable_goal():
+    spec = build_room(size=(6.0, 4.0), furnished=False)
+    wall = spec.worldbody.add_body(name="divider_1", pos=[0.0, 0.0, 0.0])
+    wall.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.05, 2.0, 1.0], pos=[0, 0, 1.0])
+    scene = load_scene(spec)
+    nav = WalkableMap.from_grid(build_grid(scene.model, scene.make_data(), scene.index.bounds, height=2.0))
+    with pytest.raises(UserError, match="cannot be reached"):
+        nav.shortest_path(np.array([-2.0, 0.0]), np.array([2.0, 0.0]))
+
+
+def test_blocked_pairs_protocol(blocked_room):
+    pairs = blocked_room.sample_blocked_pairs(20, np.random.default_rng(0))
+    assert len(pairs) == 20
+    for a, b in pairs:
+        assert blocked_room.is_walkable(a) and blocked_room.is_walkable(b)
+        assert not blocked_room.line_walkable(a, b) and np.linalg.norm(a - b) >= 2.0
