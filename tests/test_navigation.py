@@ -82,3 +82,23 @@ def test_blocked_pairs_protocol(blocked_room):
     for a, b in pairs:
         assert blocked_room.is_walkable(a) and blocked_room.is_walkable(b)
         assert not blocked_room.line_walkable(a, b) and np.linalg.norm(a - b) >= 2.0
+
+
+def test_navigate_cli(tmp_path, capsys):
+    import json
+
+    from hsi_sim.cli.main import main
+
+    spec = build_room(size=(6.0, 4.0), furnished=False)
+    t = spec.worldbody.add_body(name="table_1", pos=[0.0, -0.4, 0.0])
+    t.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.4, 1.6, 0.37], pos=[0, 0, 0.37])
+    path = tmp_path / "room.xml"
+    path.write_text(spec.to_xml())
+    assert main(["navigate", "--scene", str(path), "--start", "-2", "-0.5", "--goal", "2", "-0.5", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["length_m"] > 5.0 and not out["straight_line_walkable"]
+    assert main(["navigate", "--scene", str(path), "--start", "-2", "-0.5", "--goal", "0", "0"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "inside furniture" in err[0]
+    assert main(["navigate", "--scene", "atlantis_01", "--start", "0", "0", "--goal", "1", "1"]) == 2
+    assert "unknown scene 'atlantis_01'" in capsys.readouterr().err

@@ -38,7 +38,7 @@ TOUCH_DISTANCE = 0.02
 REST_LINEAR = 0.01
 REST_ANGULAR = 0.1
 REST_DURATION = 0.2
-#: drop test: fell through when the centre of mass is 1 cm below the floor or inside furniture
+#: drop test: fell through when the centre of mass is 1 cm below the floor or inside static geometry
 FELL_MARGIN = 0.01
 #: drop test: flew away when the centre of mass got farther than this from its release point (m)
 FLY_DISTANCE = 3.0
@@ -268,10 +268,11 @@ def drop_test(scene: Scene, object_name: str, qpos0: np.ndarray, qvel0: np.ndarr
     default; ``object_poses``: release poses (7,) of other dynamic objects (default: as in the
     file). The humanoid is taken out in a copy of the model (its geoms' contype and conaffinity set
     to 0: it falls freely and touches nothing). At rest: linear speed < 1 cm/s and angular
-    < 0.1 rad/s for 0.2 s. ``fell_through``: at the end the centre of mass is more than 1 cm
-    below the floor or, by ``grid`` (static scene SDF, with walls), more than 1 cm inside static
-    geometry. ``flew_away``: the centre of mass left the room bounds (x, y) or got more than 3 m
-    from its release point (the run stops then)."""
+    < 0.1 rad/s for 0.2 s. ``fell_through``: the centre of mass was more than 1 cm below the floor
+    at any step (release included), or, by ``grid`` (static scene SDF with walls), more than 1 cm
+    inside static geometry at release or at the end (not checked per step: one SDF lookup costs
+    more than a physics step). ``flew_away``: the centre of mass left the room bounds (x, y) or got
+    more than 3 m from its release point (the run stops then)."""
     obj = scene.object(object_name)
     adr = object_qpos_index(scene, [object_name])[0]
     model = copy.deepcopy(scene.model)
@@ -290,12 +291,18 @@ def drop_test(scene: Scene, object_name: str, qpos0: np.ndarray, qvel0: np.ndarr
         data.qvel[dof: dof + 6] = qvel0
     mujoco.mj_forward(model, data)
     start = data.xipos[obj.body_id].copy()
+
+    def embedded(com: np.ndarray) -> bool:
+        return grid is not None and float(scene_sdf(grid, scene.index.bounds, com[None])[0]) < -FELL_MARGIN
+
+    fell = bool(start[2] < -FELL_MARGIN or embedded(start))
     still_steps = int(np.ceil(REST_DURATION / model.opt.timestep))
-    still, rest_time, travelled, flew = 0, None, 0.0, False
+    still, rest_time, travelled, flew = 0, 0.0, 0.0, False
     x0, y0, x1, y1 = scene.index.bounds
     while data.time < max_time:
         mujoco.mj_step(model, data)
         com = data.xipos[obj.body_id]
+        fell |= bool(com[2] < -FELL_MARGIN)
         travelled = max(travelled, float(np.linalg.norm(com - start)))
         if travelled > FLY_DISTANCE or not (x0 <= com[0] <= x1 and y0 <= com[1] <= y1):
             flew = True
@@ -303,16 +310,14 @@ def drop_test(scene: Scene, object_name: str, qpos0: np.ndarray, qvel0: np.ndarr
         v = data.qvel[dof: dof + 6]
         if np.linalg.norm(v[:3]) < REST_LINEAR and np.linalg.norm(v[3:]) < REST_ANGULAR:
             still += 1
-            if still == 1:
-                rest_time = float(data.time)
+            rest_time = float(data.time) if still == 1 else rest_time
             if still >= still_steps:
                 break
         else:
             still = 0
     rested = still >= still_steps
-    com = data.xipos[obj.body_id]
-    inside = grid is not None and float(scene_sdf(grid, scene.index.bounds, com[None])[0]) < -FELL_MARGIN
+    fell |= embedded(data.xipos[obj.body_id])
     supports = _supports(model, data, _root_bodies(model)[model.geom_bodyid] == obj.body_id)
     support = max(supports, key=supports.get) if supports and max(supports.values()) > 0 else None
     return DropResult(object_name, rested, rest_time if rested else float(data.time), data.qpos[adr].copy(), support,
-                      supports, bool(com[2] < -FELL_MARGIN or inside), flew, travelled)
+                      supports, fell, flew, travelled)

@@ -47,6 +47,11 @@ class Trajectory:
 
     def __post_init__(self) -> None:
         validate(self)
+        for key in ("qpos", "rest", "object_qpos"):
+            if getattr(self, key) is not None:
+                object.__setattr__(self, key, np.asarray(getattr(self, key), dtype=np.float64))
+        object.__setattr__(self, "object_names", tuple(str(n) for n in self.object_names))
+        object.__setattr__(self, "fps", float(self.fps))
 
     @property
     def frames(self) -> int:
@@ -54,6 +59,8 @@ class Trajectory:
 
 
 def _finite(arr: np.ndarray, what: str, where: str) -> None:
+    if not np.issubdtype(arr.dtype, np.number):
+        raise UserError(f"{what} in {where} must be numeric, got dtype {arr.dtype}")
     if not np.all(np.isfinite(arr)):
         raise UserError(f"{what} in {where} has {int(np.count_nonzero(~np.isfinite(arr)))} NaN or infinite values; "
                         f"clean or drop those frames")
@@ -69,11 +76,13 @@ def _unit_quats(quats: np.ndarray, what: str, where: str) -> None:
 def validate(traj: Trajectory) -> None:
     """Raise a one-line UserError naming the first problem of ``traj`` and its fix."""
     where = str(traj.source) if traj.source else "the trajectory"
+    if not isinstance(traj.fps, (int, float, np.number)) or not (np.isfinite(traj.fps) and traj.fps > 0):
+        raise UserError(f"fps in {where} must be a positive number, got {traj.fps}")
     if not isinstance(traj.scene, str) or not traj.scene:
         raise UserError(f"scene in {where} must be a library scene name or an MJCF path, got {traj.scene!r}")
     q = np.asarray(traj.qpos)
-    if q.ndim != 2 or q.shape[1] != NQ or q.shape[0] < 1 or not np.issubdtype(q.dtype, np.number):
-        raise UserError(f"qpos in {where} must be numeric with shape (T, {NQ}) and T >= 1, got {q.shape}; "
+    if q.ndim != 2 or q.shape[1] != NQ or q.shape[0] < 1:
+        raise UserError(f"qpos in {where} must have shape (T, {NQ}) and T >= 1, got {q.shape}; "
                         f"save the humanoid's qpos per frame")
     _finite(q, "qpos", where)
     _unit_quats(np.stack([q[:, 3:7]] + [q[:, 7 + 4 * i: 11 + 4 * i] for i in range(21)], axis=1), "qpos", where)
@@ -94,8 +103,6 @@ def validate(traj: Trajectory) -> None:
         _unit_quats(o[..., 3:], "object_qpos", where)
         if len(set(traj.object_names)) != k:
             raise UserError(f"object_names in {where} repeat a name: {list(traj.object_names)}")
-    if not (np.isfinite(traj.fps) and traj.fps > 0):
-        raise UserError(f"fps in {where} must be a positive number, got {traj.fps}")
 
 
 def _string(arr: np.ndarray, key: str, where: Path) -> str:
@@ -109,25 +116,26 @@ def load_trajectory(path: str | os.PathLike) -> Trajectory:
     path = Path(path)
     if not path.is_file():
         raise UserError(f"trajectory file {path} not found")
+    hint = "write it with hsi_sim.checks.trajectory.save_trajectory"
     try:
-        with np.load(path, allow_pickle=False) as f:
-            if not hasattr(f, "files"):
-                raise UserError(f"{path} is a single .npy array, not a trajectory .npz; save one with save_trajectory")
+        f = np.load(path, allow_pickle=False)
+        if not isinstance(f, np.lib.npyio.NpzFile):
+            raise UserError(f"{path} holds a single array, not a trajectory .npz; {hint}")
+        with f:
             missing = [k for k in REQUIRED if k not in f.files]
             if missing:
                 raise UserError(f"{path} is missing {', '.join(missing)}; a trajectory needs scene (name or MJCF path) "
                                 f"and qpos (T, {NQ})")
             arrays = {k: f[k] for k in f.files}
     except (ValueError, OSError, zipfile.BadZipFile, EOFError) as exc:
-        raise UserError(f"{path} is not a readable .npz without pickles ({' '.join(str(exc).split())}); "
-                        f"write it with hsi_sim.checks.trajectory.save_trajectory") from exc
+        raise UserError(f"{path} is not a readable .npz without pickles ({' '.join(str(exc).split())}); {hint}") from exc
     names = arrays.get("object_names")
     if names is not None and (names.ndim != 1 or (names.size and names.dtype.kind != "U")):
         raise UserError(f"object_names in {path} must be a 1-d array of strings, got dtype {names.dtype} shape {names.shape}")
     fps = arrays.get("fps", np.float64(30.0))
     if fps.size != 1 or not np.issubdtype(fps.dtype, np.number):
         raise UserError(f"fps in {path} must be one number, got dtype {fps.dtype} shape {fps.shape}")
-    return Trajectory(scene=_string(arrays["scene"], "scene", path), qpos=arrays["qpos"].astype(np.float64, copy=False),
+    return Trajectory(scene=_string(arrays["scene"], "scene", path), qpos=arrays["qpos"],
                       rest=arrays.get("rest"), object_names=tuple(str(n) for n in (names if names is not None else ())),
                       object_qpos=arrays.get("object_qpos"), fps=float(fps.reshape(())), source=path)
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable, Iterator
+from typing import Callable, Iterable, Iterator
 
 import mujoco
 import numpy as np
@@ -41,13 +41,13 @@ class FollowCamera:
         return cam
 
 
-def open_renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Renderer:
+def open_renderer(model: mujoco.MjModel, width: int, height: int, max_geom: int = 10000) -> mujoco.Renderer:
     """A ``mujoco.Renderer``, or :class:`NoGLBackend` with a one-line fix when no GL works."""
     if width > model.vis.global_.offwidth or height > model.vis.global_.offheight:
         model.vis.global_.offwidth = max(width, model.vis.global_.offwidth)
         model.vis.global_.offheight = max(height, model.vis.global_.offheight)
     try:
-        return mujoco.Renderer(model, height=height, width=width)
+        return mujoco.Renderer(model, height=height, width=width, max_geom=max_geom)
     except Exception as exc:  # MuJoCo raises RuntimeError, ImportError or OSError by backend
         raise NoGLBackend(no_backend_message(str(exc).splitlines()[0] if str(exc) else type(exc).__name__)) from exc
 
@@ -56,10 +56,11 @@ class TrajectoryRenderer:
     """Renders frames of qpos trajectories of one model with a following camera."""
 
     def __init__(self, model: mujoco.MjModel, width: int = 640, height: int = 480, shadows: bool = False,
-                 camera: FollowCamera | None = None, track_body: str | int = 0, fps: float = 30.0) -> None:
+                 camera: FollowCamera | None = None, track_body: str | int = 0, fps: float = 30.0,
+                 max_geom: int = 10000) -> None:
         self.model = model
         self.data = mujoco.MjData(model)
-        self.renderer = open_renderer(model, width, height)
+        self.renderer = open_renderer(model, width, height, max_geom)
         self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = bool(shadows)
         self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
         self.camera_cfg = camera or FollowCamera()
@@ -77,9 +78,11 @@ class TrajectoryRenderer:
     def __exit__(self, *exc) -> None:
         self.close()
 
-    def frame(self, qpos: np.ndarray, snap: bool = False) -> np.ndarray:
+    def frame(self, qpos: np.ndarray, snap: bool = False,
+              overlay: Callable[[mujoco.MjvScene], None] | None = None) -> np.ndarray:
         """Render one frame (H, W, 3) uint8 of full-model ``qpos``; advances the camera filter
-        (``snap``: jump the camera onto the body instead, for stills)."""
+        (``snap``: jump the camera onto the body instead, for stills). ``overlay`` may append
+        extra geoms to the scene before it is drawn (e.g. voxel grids)."""
         self.data.qpos[:] = qpos
         mujoco.mj_forward(self.model, self.data)
         target = self.data.xpos[self.body].copy()
@@ -92,6 +95,8 @@ class TrajectoryRenderer:
         self.camera.lookat[:] = self._lookat
         self.camera.distance = self._clear_distance(self._lookat)
         self.renderer.update_scene(self.data, camera=self.camera)
+        if overlay is not None:
+            overlay(self.renderer.scene)
         return self.renderer.render()
 
     def _clear_distance(self, lookat: np.ndarray) -> float:

@@ -22,6 +22,8 @@ from hsi_sim.humanoid.placement import scene_qpos_index
 from hsi_sim.humanoid.shape import BodyShape
 from hsi_sim.paths import scenes_dir
 from hsi_sim.scene import format as fmt
+from hsi_sim.scene.navigation import WalkableMap
+from hsi_sim.scene.occupancy import OccupancyGrid, scene_grid
 
 
 @dataclass(frozen=True)
@@ -89,6 +91,21 @@ class Scene:
     index: SemanticIndex
     qpos_index: np.ndarray  # humanoid qpos entries inside the scene's qpos
     welds: dict[tuple[str, str], int]  # (hand, object) -> equality id (inactive at load)
+    _grids: dict = field(default_factory=dict, repr=False)
+    _walkable: dict = field(default_factory=dict, repr=False)
+
+    def grid(self, voxel: float = 0.02, height: float = 2.4, progress: bool = False) -> OccupancyGrid:
+        """The static occupancy grid over the room bounds (built once, cached on disk)."""
+        key = (voxel, height)
+        if key not in self._grids:
+            self._grids[key] = scene_grid(self.model, self.make_data(), self.index.bounds, voxel, height, progress=progress)
+        return self._grids[key]
+
+    def walkable(self, clearance: float = 0.25) -> WalkableMap:
+        """The walkable map of :meth:`grid` for a body of ``clearance`` m radius."""
+        if clearance not in self._walkable:
+            self._walkable[clearance] = WalkableMap.from_grid(self.grid(), clearance=clearance)
+        return self._walkable[clearance]
 
     def make_data(self) -> mujoco.MjData:
         """MjData at the initial state (objects where the file puts them, humanoid at rest)."""
