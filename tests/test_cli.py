@@ -26,7 +26,7 @@ def assert_one_line_error(code, err, *words):
 
 
 def test_help_of_every_subcommand():
-    for cmd in ("info", "bench", "demo", "retarget"):
+    for cmd in ("info", "bench", "demo", "retarget", "navigate", "check", "scenes"):
         out = subprocess.run([sys.executable, "-m", "hsi_sim.cli.main", cmd, "--help"], capture_output=True, text=True)
         assert out.returncode == 0 and "usage: hsi-sim " + cmd in out.stdout
 

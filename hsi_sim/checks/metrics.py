@@ -21,6 +21,7 @@ from scipy import ndimage
 from hsi_sim import skeleton as sk
 from hsi_sim.checks.surface import SurfacePoints, world_points
 from hsi_sim.errors import UserError
+from hsi_sim.humanoid.model import Humanoid
 from hsi_sim.scene import format as fmt
 from hsi_sim.scene.loader import Scene
 from hsi_sim.scene.occupancy import OccupancyGrid
@@ -34,6 +35,9 @@ SLIDING_FPS = 30.0
 FLOAT_HEIGHT = 0.05
 #: ... while every skin point is farther than this from the static scene (m)
 TOUCH_DISTANCE = 0.02
+#: contact report: humanoid-scene pairs closer than this (m) are listed (touching on the floor
+#: is dist = 0, which MuJoCo's default zero margin would not report)
+CONTACT_MARGIN = 0.005
 #: drop test: at rest when linear speed < 1 cm/s and angular speed < 0.1 rad/s for 0.2 s
 REST_LINEAR = 0.01
 REST_ANGULAR = 0.1
@@ -58,7 +62,7 @@ def scene_sdf(grid: OccupancyGrid, bounds: np.ndarray, points: np.ndarray) -> np
     return np.minimum(inner, walls).reshape(p.shape[:-1])
 
 
-def skin_distances(surface: SurfacePoints, humanoid, qpos: np.ndarray, grid: OccupancyGrid, bounds: np.ndarray,
+def skin_distances(surface: SurfacePoints, humanoid: Humanoid, qpos: np.ndarray, grid: OccupancyGrid, bounds: np.ndarray,
                    chunk: int = 64) -> tuple[np.ndarray, np.ndarray]:
     """Scene signed distance (T, N) float32 of every skin point and the lowest skin point's
     height (T,) (m) for humanoid qpos (T, 91), ``chunk`` frames at a time."""
@@ -129,23 +133,20 @@ def ground_and_floating(lowest: np.ndarray, sdf: np.ndarray) -> dict:
 
 
 # -- (d) contacts ----------------------------------------------------------------------------------
-def _owner(model: mujoco.MjModel, geom: int) -> str:
-    """Name of what a scene geom belongs to: its top-level body (an object), or for geoms of the
-    world body (floor, walls) the geom's own name."""
-    b = int(model.geom_bodyid[geom])
-    if b == 0:
-        return model.geom(geom).name or f"geom {geom}"
-    while model.body_parentid[b] != 0:
-        b = int(model.body_parentid[b])
-    return model.body(b).name
-
-
 def _root_bodies(model: mujoco.MjModel) -> np.ndarray:
     """Top-level body (a child of the world; 0 for the world itself) of every body (nbody,)."""
     root = np.arange(model.nbody)
     for b in range(1, model.nbody):
         root[b] = b if model.body_parentid[b] == 0 else root[model.body_parentid[b]]
     return root
+
+
+def _owners(model: mujoco.MjModel) -> list[str]:
+    """Per geom, what it belongs to: its top-level body's name (an object), or for geoms of the
+    world body (floor, walls) the geom's own name."""
+    roots = _root_bodies(model)
+    return [model.body(int(roots[b])).name if b else (model.geom(g).name or f"geom {g}")
+            for g, b in enumerate(model.geom_bodyid)]
 
 
 def _humanoid_geoms(model: mujoco.MjModel) -> np.ndarray:
@@ -175,11 +176,15 @@ def contact_report(scene: Scene, qpos: np.ndarray, object_names: tuple[str, ...]
     where the file puts them) set in the scene, ``mj_forward``, then every contact between a
     humanoid geom and a scene geom (self-contacts dropped), deepest per (body, scene geom):
     ``{"body": humanoid body without the prefix, "other": scene object (top-level body) or world
-    geom name (floor, walls), "geom": scene geom name, "depth_m": -dist (m, > 0 = penetrating)}``.
-    MuJoCo reports a contact when dist < the geoms' margin (0 by default): touching or overlapping."""
-    model = scene.model
-    data = scene.make_data()
-    human = _humanoid_geoms(model)
+    geom name (floor, walls), "geom": scene geom name, "depth_m": -dist (m, > 0 = penetrating,
+    < 0 = a gap)}``. Pairs are listed when dist < 5 mm (:data:`CONTACT_MARGIN`, set as the
+    humanoid geoms' margin in a copy of the model), so a foot standing exactly on the floor
+    (dist = 0, which MuJoCo's default zero margin leaves out) counts as touching it."""
+    model = copy.deepcopy(scene.model)
+    human, owners = _humanoid_geoms(model), _owners(model)
+    model.geom_margin[human] = np.maximum(model.geom_margin[human], CONTACT_MARGIN)
+    data = mujoco.MjData(model)
+    data.qpos[:] = scene.make_data().qpos
     qpos = np.atleast_2d(qpos)
     obj_adr = object_qpos_index(scene, object_names) if object_names else None
     report = []
@@ -197,7 +202,7 @@ def contact_report(scene: Scene, qpos: np.ndarray, object_names: tuple[str, ...]
             body = model.body(int(model.geom_bodyid[hg])).name.removeprefix(fmt.HUMANOID_PREFIX)
             key = (body, sg)
             if key not in deepest or -d > deepest[key]["depth_m"]:
-                deepest[key] = {"body": body, "other": _owner(model, sg), "geom": model.geom(sg).name or f"geom {sg}",
+                deepest[key] = {"body": body, "other": owners[sg], "geom": model.geom(sg).name or f"geom {sg}",
                                 "depth_m": float(-d)}
         report.append(list(deepest.values()))
     return report
@@ -210,7 +215,8 @@ def contact_summary(report: list[list[dict]]) -> list[dict]:
         seen = set()
         for c in frame:
             key = (c["body"], c["other"])
-            p = pairs.setdefault(key, {"body": key[0], "other": key[1], "frames": 0, "first_frame": t, "max_depth_m": c["depth_m"]})
+            p = pairs.setdefault(key, {"body": key[0], "other": key[1], "frames": 0, "first_frame": t,
+                                       "max_depth_m": c["depth_m"]})
             p["max_depth_m"] = max(p["max_depth_m"], c["depth_m"])
             if key not in seen:
                 p["frames"] += 1
@@ -246,6 +252,7 @@ class DropResult:
 def _supports(model: mujoco.MjModel, data: mujoco.MjData, own: np.ndarray) -> dict[str, float]:
     """Normal contact force (N) on the object's geoms ``own`` (mask) per contact partner."""
     force = np.zeros(6)
+    owners = _owners(model)
     out: dict[str, float] = {}
     for i in range(data.ncon):
         c = data.contact[i]
@@ -253,7 +260,7 @@ def _supports(model: mujoco.MjModel, data: mujoco.MjData, own: np.ndarray) -> di
         if own[g1] == own[g2]:
             continue
         mujoco.mj_contactForce(model, data, i, force)
-        name = _owner(model, g2 if own[g1] else g1)
+        name = owners[g2 if own[g1] else g1]
         out[name] = out.get(name, 0.0) + float(force[0])
     return out
 

@@ -27,6 +27,7 @@ from hsi_sim.checks import metrics
 from hsi_sim.checks.surface import sample_surface
 from hsi_sim.errors import UserError
 from hsi_sim.humanoid.shape import BodyShape
+from hsi_sim.scene.loader import load_scene
 from hsi_sim.skeleton import NUM_JOINTS
 
 NQ = 91
@@ -131,7 +132,8 @@ def load_trajectory(path: str | os.PathLike) -> Trajectory:
         raise UserError(f"{path} is not a readable .npz without pickles ({' '.join(str(exc).split())}); {hint}") from exc
     names = arrays.get("object_names")
     if names is not None and (names.ndim != 1 or (names.size and names.dtype.kind != "U")):
-        raise UserError(f"object_names in {path} must be a 1-d array of strings, got dtype {names.dtype} shape {names.shape}")
+        raise UserError(f"object_names in {path} must be a 1-d array of strings, "
+                        f"got dtype {names.dtype} shape {names.shape}")
     fps = arrays.get("fps", np.float64(30.0))
     if fps.size != 1 or not np.issubdtype(fps.dtype, np.number):
         raise UserError(f"fps in {path} must be one number, got dtype {fps.dtype} shape {fps.shape}")
@@ -183,15 +185,12 @@ def run_checks(trajectory: Trajectory | str | os.PathLike, drop_objects: bool = 
     ``foot_sliding`` (joints by forward kinematics), ``contacts`` (per (body, object) summary of
     the MuJoCo contact report), and with ``drop_objects`` an ``objects`` drop test per given object
     from its last pose and velocity (what it does when let go at the end)."""
-    from hsi_sim.scene.loader import load_scene
-    from hsi_sim.scene.occupancy import scene_grid
-
     traj = trajectory if isinstance(trajectory, Trajectory) else load_trajectory(trajectory)
     started = time.perf_counter()
     shape = BodyShape(traj.rest) if traj.rest is not None else None
     scene = load_scene(_scene_ref(traj), shape=shape)
     metrics.object_qpos_index(scene, traj.object_names)  # unknown or static objects: UserError now
-    grid = scene_grid(scene.model, scene.make_data(), scene.index.bounds)
+    grid = scene.grid()
     surface = sample_surface(scene.humanoid)
     sdf, lowest = metrics.skin_distances(surface, scene.humanoid, traj.qpos, grid, scene.index.bounds)
     report = metrics.contact_report(scene, traj.qpos, traj.object_names, traj.object_qpos)

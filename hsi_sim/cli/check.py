@@ -13,7 +13,8 @@ HELP = "physical-plausibility report of a trajectory (.npz)"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("file", type=Path, help="trajectory .npz (scene, qpos (T, 91), optional rest/object_names/object_qpos/fps)")
+    p.add_argument("file", type=Path,
+                   help="trajectory .npz (scene, qpos (T, 91), optional rest, object_names, object_qpos, fps)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -24,6 +25,7 @@ def _opt(value: float | None, fmt: str, scale: float = 1.0) -> str:
 def summary(report: dict) -> list[str]:
     """Short human-readable lines of a :func:`hsi_sim.checks.trajectory.run_checks` report."""
     pen, feet, ground = report["penetration"], report["foot_sliding"], report["ground"]
+    height = ground["floating_height_mean_m"]
     lines = [
         f"scene {report['scene']}: {report['frames']} frames at {report['fps']:g} fps, {report['points']} skin points",
         f"penetration (floor excluded): Pene%scene {100 * pen['pene_scene']:.3f}%, Pene_mean {pen['pene_mean_m']:.3f} m, "
@@ -33,9 +35,10 @@ def summary(report: dict) -> list[str]:
         f"{_opt(feet['contact_feet'], '.0f', 100)}% of foot-joint-frames (H 0.04 m)",
         f"ground: below floor mean {ground['ground_pene_mean_m']:.3f} m, max {ground['ground_pene_max_m']:.3f} m; "
         f"floating {100 * ground['floating_fraction']:.1f}% of frames"
-        + (f" (mean height {ground['floating_height_mean_m']:.3f} m)" if ground["floating_height_mean_m"] is not None else ""),
+        + (f" (mean height {height:.3f} m)" if height is not None else ""),
     ]
-    contacts = ", ".join(f"{c['body']}-{c['other']} {c['frames']}f (max {c['max_depth_m']:.3f} m)" for c in report["contacts"][:6])
+    contacts = ", ".join(f"{c['body']}-{c['other']} {c['frames']} frames (max depth {c['max_depth_m']:.3f} m)"
+                         for c in report["contacts"][:6])
     more = len(report["contacts"]) - 6
     lines.append(f"contacts: {contacts or 'none'}" + (f", and {more} more" if more > 0 else ""))
     for o in report.get("objects", []):

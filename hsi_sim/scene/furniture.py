@@ -279,7 +279,8 @@ def armchair(width: float = 0.92, depth: float = 0.88, seat_height: float = 0.42
 def bed(width: float = 1.6, length: float = 2.05, top: float = 0.535, headboard: float = 1.0,
         sit_sides: tuple[int, ...] = (1, -1), color: RGBA = LINEN, duvet: RGBA = NAVY, wood: RGBA = OAK) -> Design:
     """Bed with the headboard at -x: frame, mattress, duvet, pillows. Lie anchor with its x axis
-    towards the headboard; one sit anchor on each side in ``sit_sides`` (+1: the +y side)."""
+    towards the headboard; one sit anchor on each side in ``sit_sides`` (+1: the +y side); a
+    place surface on the duvet at the foot end."""
     _check(0.8 <= width <= 2.0 and 1.9 <= length <= 2.3, "bed: width must be in [0.8, 2.0] m, length in [1.9, 2.3] m")
     L, W = length, width
     parts = _legs("leg", L / 2 - 0.05, W / 2 - 0.05, 0.12, 0.03, wood)
@@ -297,7 +298,8 @@ def bed(width: float = 1.6, length: float = 2.05, top: float = 0.535, headboard:
                            top + 0.08, WHITE, 0.06, 0.05))
     anchors = [Anchor("sit", (0.15, s * (W / 2 - 0.2), top + SIT_ABOVE_SEAT), s * math.pi / 2) for s in sit_sides]
     anchors.append(Anchor("lie", (-L / 2 + 1.05, 0.0, top + SIT_ABOVE_SEAT), math.pi))
-    return Design("bed", tuple(parts), _rect(-L / 2, L / 2, -W / 2, W / 2), (), tuple(anchors))
+    foot = Surface((L / 2 - 0.35, 0.0, top), (0.25, W / 2 - 0.15))
+    return Design("bed", tuple(parts), _rect(-L / 2, L / 2, -W / 2, W / 2), (foot,), tuple(anchors))
 
 
 def chair(seat_height: float = 0.45, width: float = 0.46, depth: float = 0.5, back_height: float = 0.9,
@@ -453,10 +455,10 @@ def nightstand(width: float = 0.5, depth: float = 0.4, height: float = 0.56, lam
     return Design("nightstand", tuple(parts), _rect(-hx, hx + 0.02, -hy, hy), (surf,))
 
 
-def desk(length: float = 1.4, depth: float = 0.7, height: float = 0.74, wood: RGBA = BIRCH,
+def desk(length: float = 1.4, depth: float = 0.7, height: float = 0.74, monitor: bool = False, wood: RGBA = BIRCH,
          frame: RGBA = WHITE) -> Design:
-    """Desk, length along y, used from +x: drawer pedestal on +y, panel leg on -y, modesty panel;
-    one place surface (the top)."""
+    """Desk, length along y, used from +x: drawer pedestal on +y, panel leg on -y, modesty panel,
+    (``monitor``) a screen at the back; one place surface (the top, in front of the screen)."""
     hx, hy, h = depth / 2, length / 2, height
     parts = [_slab("top", -hx, hx, -hy, hy, h - 0.03, h, wood, 0.015, finish="satin"),
              _bx("pedestal", -hx + 0.03, hx - 0.05, hy - 0.44, hy - 0.02, 0.02, h - 0.03, frame),
@@ -467,7 +469,13 @@ def desk(length: float = 1.4, depth: float = 0.7, height: float = 0.74, wood: RG
         z0 = 0.03 + i * dz
         parts.append(_bx(f"drawer{i}", hx - 0.05, hx - 0.03, hy - 0.43, hy - 0.03, z0, z0 + dz - 0.01, wood))
         parts.append(_knob(f"knob{i}", hx - 0.02, hy - 0.23, z0 + dz * 0.7))
-    surf = Surface((0.0, 0.0, h), (hx - 0.04, hy - 0.04))
+    x0 = -hx + 0.04
+    if monitor:
+        parts += [_bx("monitor_foot", -hx + 0.06, -hx + 0.24, -0.12, 0.12, h, h + 0.01, GRAPHITE, "satin"),
+                  _bx("monitor_neck", -hx + 0.1, -hx + 0.13, -0.03, 0.03, h + 0.01, h + 0.16, GRAPHITE, "satin"),
+                  _slab("monitor", -hx + 0.07, -hx + 0.1, -0.3, 0.3, h + 0.12, h + 0.47, BLACK, 0.01, finish="gloss")]
+        x0 = -hx + 0.27
+    surf = Surface(((x0 + hx - 0.04) / 2, 0.0, h), ((hx - 0.04 - x0) / 2, hy - 0.04))
     return Design("desk", tuple(parts), _rect(-hx, hx, -hy, hy), (surf,))
 
 

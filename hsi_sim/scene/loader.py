@@ -324,7 +324,7 @@ def compose(spec: mujoco.MjSpec, shape: BodyShape | None = None) -> tuple[mujoco
 def load_scene(scene: str | os.PathLike | mujoco.MjSpec, shape: BodyShape | None = None, name: str | None = None) -> Scene:
     """Load a library scene by name, an MJCF path or an MjSpec, with the humanoid attached."""
     if isinstance(scene, mujoco.MjSpec):
-        spec, path = scene, None
+        spec, path = mujoco.MjSpec.from_string(scene.to_xml()), None  # the caller's spec stays as it was
         name = name or spec.modelname or "scene"
     else:
         path = resolve_scene(scene)
