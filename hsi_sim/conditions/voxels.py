@@ -77,15 +77,22 @@ class DynamicStamp:
         """Mark the cells of a local grid ``occ`` (n, n, n) whose centres are inside a dynamic geom.
 
         Only the block of cells within each geom's bounding sphere is tested."""
+        if not self.geoms:
+            return
         n = spec.cells
         cell_xy = spec.size / n
         z_lo, z_hi = spec.z_range
         cell_z = (z_hi - z_lo) / n
         c, s = np.cos(heading), np.sin(heading)
-        for g in self.geoms:
-            pos, r = data.geom_xpos[g], self.model.geom_rbound[g]
-            d = pos[:2] - centre_xy
-            q = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1]])  # geom centre in the grid frame
+        ids = np.asarray(self.geoms)
+        pos_all, r_all = data.geom_xpos[ids], self.model.geom_rbound[ids]
+        d_all = pos_all[:, :2] - centre_xy
+        q_all = np.stack([c * d_all[:, 0] + s * d_all[:, 1], -s * d_all[:, 0] + c * d_all[:, 1]], axis=1)
+        half = spec.size / 2
+        near = (np.all(np.abs(q_all) <= half + r_all[:, None], axis=1)
+                & (pos_all[:, 2] + r_all >= z_lo) & (pos_all[:, 2] - r_all <= z_hi))
+        for k in np.flatnonzero(near):  # only geoms whose bounding sphere meets the grid's box
+            g, pos, r, q = int(ids[k]), pos_all[k], r_all[k], q_all[k]
             lo = np.floor((q - r + spec.size / 2) / cell_xy).astype(int)
             hi = np.floor((q + r + spec.size / 2) / cell_xy).astype(int)
             klo, khi = int(np.floor((pos[2] - r - z_lo) / cell_z)), int(np.floor((pos[2] + r - z_lo) / cell_z))
@@ -132,6 +139,7 @@ class LocalVoxelizer:
         kz = np.floor((self._z - grid.origin[2]) / grid.voxel).astype(np.int64)
         self._kz_ok = (kz >= 0) & (kz < grid.shape[2])
         self._kz = np.clip(kz, 0, grid.shape[2] - 1)
+        self._flat = grid.occupied.ravel()  # gathers by flat index: (i * ny + j) * nz + k
 
     def local(self, centre_xy: np.ndarray, heading: float, data: mujoco.MjData | None = None) -> np.ndarray:
         """Occupancy (cells, cells, cells) [x, y, z] of the grid centred at ``centre_xy``."""
@@ -140,7 +148,8 @@ class LocalVoxelizer:
         ij = np.floor((world_xy - self.grid.origin[:2]) / self.grid.voxel).astype(np.int64)
         ok = np.all((ij >= 0) & (ij < np.array(self.grid.shape[:2])), axis=1)
         ij = np.clip(ij, 0, np.array(self.grid.shape[:2]) - 1)
-        occ = self.grid.occupied[ij[:, 0, None], ij[:, 1, None], self._kz[None, :]]
+        _, ny, nz = self.grid.shape
+        occ = self._flat[((ij[:, 0] * ny + ij[:, 1]) * nz)[:, None] + self._kz[None, :]]
         occ |= ~(ok[:, None] & self._kz_ok[None, :])
         n = self.spec.cells
         occ = occ.reshape(n, n, n)

@@ -34,7 +34,7 @@ from hsi_sim.scene.geometry import Vec3, add_finishes
 BODY_RADIUS = 0.3  # m, clearance radius of a walking body
 GRID = 0.05  # m, cell size of the walkable grid
 #: m, largest distance from a free standing cell to an anchor (to a place rectangle)
-REACH = {"sit": 0.9, "lie": 1.3, "place": 0.75, "grasp": 0.75}
+REACH = {"sit": 0.9, "lie": 1.3, "place": 0.75, "grasp": 0.9}
 TOUCH = 1e-6  # m, footprints may touch each other and the walls
 
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")

@@ -73,14 +73,15 @@ def books(b: SceneBuilder, shelf: Furniture, surface: int, count: int, start: fl
 
 
 def dining_set(b: SceneBuilder, x: float, y: float, yaw: float, length: float, width: float, per_side: int,
-               ends: bool = False, gap: float = 0.12, **chair) -> Furniture:
+               ends: bool = False, gap: float = 0.12, spacing: float | None = None, **chair) -> Furniture:
     """A rectangular dining table (length along its local y) with ``per_side`` chairs on both
-    long sides (and one at each end), each chair's front ``gap`` m from the table edge, facing it."""
+    long sides ``spacing`` m apart (default length / per_side) and (``ends``) one at each end;
+    each chair's front ``gap`` m from the table edge, facing it."""
     table = add(b, "dining_table", x, y, yaw, length=length, width=width)
     depth = F.design("chair", **chair).extent[2]
     spots = []
     for k in range(per_side):
-        v = (k - (per_side - 1) / 2) * length / per_side
+        v = (k - (per_side - 1) / 2) * (spacing or length / per_side)
         spots += [((width / 2 + gap + depth, v), PI), ((-width / 2 - gap - depth, v), 0.0)]
     if ends:
         spots += [((0.0, length / 2 + gap + depth), -PI / 2), ((0.0, -length / 2 - gap - depth), PI / 2)]
@@ -138,7 +139,7 @@ def living_room_02() -> SceneBuilder:
     add(b, "lamp", 2.25, -1.35)
     side = add(b, "side_table", 0.7, -2.95)
     cab = wall(b, "cabinet", "y-", -1.2)
-    add(b, "plant", -2.15, -2.9)
+    add(b, "plant", -2.18, -2.0)
     add(b, "plant", 2.15, 2.9, variant=2)
     put(b, "cup", table, (0.1, 0.3))
     put(b, "remote", table, (-0.12, -0.25), yaw=-0.3)
@@ -156,7 +157,7 @@ def living_room_02() -> SceneBuilder:
 def living_room_03() -> SceneBuilder:
     b = SceneBuilder("living_room_03", "living_room", (7.0, 5.0))
     wall(b, "sofa", "y+", -0.6, 0.04, color=F.NAVY)
-    table = add(b, "coffee_table", -0.6, 0.65, PI / 2, length=1.2)
+    table = add(b, "coffee_table", -0.6, 0.55, PI / 2, length=1.2)
     tv = wall(b, "tv_stand", "y-", -0.6, width=1.8, tv_width=1.3)
     add(b, "armchair", -2.45, 0.3, 0.0, color=F.MUSTARD)
     add(b, "armchair", 1.25, 0.3, PI, color=F.MUSTARD)
@@ -196,7 +197,7 @@ def bedroom_01() -> SceneBuilder:
     put(b, "book", n1, (0.0, -0.08), yaw=0.2)
     put(b, "laptop", desk, (0.0, 0.15), yaw=-0.1)
     put(b, "mug", desk, (0.1, -0.4), yaw=2.0)
-    put(b, "pillow", bed, 0, yaw=0.3)
+    put(b, "pillow", bed, 0, yaw=0.05)
     return b
 
 
@@ -210,7 +211,7 @@ def bedroom_02() -> SceneBuilder:
     add(b, "armchair", -1.85, -1.4, PI / 4, color=F.SAGE)
     add(b, "lamp", -2.45, -0.4)
     add(b, "plant", 0.25, -1.75, variant=6)
-    put(b, "book", n0, 0, yaw=0.1)
+    put(b, "book", n0, 0, yaw=PI / 2)
     put(b, "keyboard", desk, (0.05, 0.0))
     put(b, "mouse", desk, (0.05, 0.35))
     put(b, "mug", desk, (0.0, -0.45))
@@ -289,7 +290,7 @@ def office_02() -> SceneBuilder:
     put(b, "keyboard", desks[1], (0.0, 0.0))
     put(b, "mouse", desks[1], (0.0, -0.35))
     put(b, "mug", desks[2], (0.05, 0.4), yaw=0.8)
-    put(b, "book", desks[3], (0.0, -0.3), yaw=0.3)
+    put(b, "book", desks[3], (0.0, 0.4), yaw=0.3)
     put(b, "phone", table, (0.1, 0.2), yaw=0.6)
     put(b, "cup", table, (-0.1, -0.2))
     put(b, "kettle", counter, 0, yaw=-0.5)
@@ -314,10 +315,10 @@ def kitchen_01() -> SceneBuilder:
     put(b, "kettle", c0, 1, yaw=0.4)
     put(b, "mug", c0, (0.0, 0.2), surface=2, yaw=1.2)
     put(b, "bowl", island, (0.0, -0.3))
-    put(b, "apple", island, (0.12, 0.1))
+    put(b, "apple", island, (0.2, 0.55))
     put(b, "orange", island, (-0.05, 0.2))
-    put(b, "banana", island, (0.1, 0.45), yaw=0.6)
-    put(b, "cup", island, (-0.15, -0.6))
+    put(b, "banana", island, (0.15, -0.55), yaw=0.6)
+    put(b, "cup", island, (-0.2, -0.2))
     put(b, "bottle", c1, (0.0, -0.6))
     put(b, "plate", c1, (0.0, 0.0))
     put(b, "jar", c1, (0.05, 0.5))
@@ -328,7 +329,7 @@ def kitchen_02() -> SceneBuilder:
     b = SceneBuilder("kitchen_02", "kitchen", (4.2, 5.5))
     c0 = wall(b, "kitchen_counter", "x-", 0.9, length=3.0, sink_at=0.3, color=F.SAGE)
     wall(b, "fridge", "x-", -1.25)
-    c1 = wall(b, "kitchen_counter", "x+", -1.2, length=2.4, stove_at=0.0, color=F.SAGE)
+    c1 = wall(b, "kitchen_counter", "x+", 1.2, length=2.4, stove_at=0.0, color=F.SAGE)
     table = dining_set(b, 0.6, -1.6, 0.0, 1.0, 0.7, 1)
     add(b, "stool", 0.0, 0.9, 0.0, seat_height=0.5)
     add(b, "plant", 1.75, -2.4, variant=14, pot_radius=0.15, height=1.0)
@@ -336,8 +337,8 @@ def kitchen_02() -> SceneBuilder:
     put(b, "mug", c1, (0.0, 0.1), surface=1)
     put(b, "bottle", c0, (0.0, -0.5), surface=0)
     put(b, "glass", c0, (0.1, -0.3), surface=0)
-    put(b, "cereal_box", c0, (0.0, 0.45), surface=1)
-    put(b, "towel", c0, (0.0, 0.05), surface=1, yaw=0.2)
+    put(b, "cereal_box", c0, (0.0, 0.25), surface=1)
+    put(b, "towel", c0, (0.0, -0.15), surface=1, yaw=0.2)
     put(b, "plate", table, (0.0, -0.2))
     put(b, "bowl", table, (0.0, 0.25))
     put(b, "apple", table, (-0.22, 0.05))
@@ -349,7 +350,7 @@ def kitchen_03() -> SceneBuilder:
     c0 = wall(b, "kitchen_counter", "y+", -0.9, length=3.6, sink_at=0.6, stove_at=-0.9, color=F.NAVY)
     wall(b, "fridge", "y+", 1.32)
     c1 = wall(b, "kitchen_counter", "x+", 0.4, length=1.8, upper=False, color=F.NAVY)
-    table = dining_set(b, -0.6, -1.0, PI / 2, 1.6, 0.9, 2)
+    table = dining_set(b, -0.6, -1.0, PI / 2, 1.6, 0.9, 2, spacing=1.15)
     island_stool = add(b, "bar_stool", 2.0, -1.3, PI)
     add(b, "plant", -2.65, -2.15, variant=15)
     wall(b, "cabinet", "x-", 0.2, width=1.0, height=0.9)
@@ -358,8 +359,8 @@ def kitchen_03() -> SceneBuilder:
     put(b, "banana", c1, (0.0, -0.4), yaw=0.3)
     put(b, "orange", c1, (0.05, -0.05))
     put(b, "jar", c1, (0.0, 0.35))
-    for k, u in enumerate((-0.5, 0.0, 0.5)):
-        put(b, "plate", table, (0.2 * (-1) ** k, u))
+    for k, v in enumerate((-0.55, 0.0, 0.55)):
+        put(b, "plate", table, (0.2 * (-1) ** k, v))
     put(b, "glass", table, (-0.25, 0.25))
     put(b, "bottle", table, (0.0, -0.7))
     del island_stool
@@ -369,13 +370,13 @@ def kitchen_03() -> SceneBuilder:
 # ---------------------------------------------------------------- dining rooms
 def dining_room_01() -> SceneBuilder:
     b = SceneBuilder("dining_room_01", "dining_room", (5.0, 4.5))
-    table = dining_set(b, 0.0, -0.1, PI / 2, 1.8, 0.95, 2, ends=True, wood=F.WALNUT, color=F.LINEN)
+    table = dining_set(b, 0.0, -0.1, PI / 2, 1.8, 0.95, 2, ends=True, spacing=1.2, wood=F.WALNUT, color=F.LINEN)
     cab = wall(b, "cabinet", "y+", 0.0, wood=F.WALNUT, color=F.CREAM)
     shelf = wall(b, "bookshelf", "x-", -1.3, wood=F.WALNUT)
     add(b, "plant", -2.15, 1.9, variant=16)
     add(b, "plant", 2.15, 1.9, variant=17)
     add(b, "lamp", 2.2, -1.9)
-    for k, v in enumerate((-0.45, 0.45)):
+    for v in (-0.6, 0.6):
         put(b, "plate", table, (0.28, v))
         put(b, "plate", table, (-0.28, v))
     put(b, "bowl", table, (0.0, 0.0))
