@@ -44,9 +44,9 @@ STYLES: dict[str, tuple[tuple[tuple[float, ...], tuple[float, ...]], float, tupl
     "bedroom": (((0.7, 0.62, 0.53), (0.66, 0.58, 0.49)), 0.5, (0.86, 0.84, 0.8, 1.0)),
     "living_room": (((0.62, 0.53, 0.44), (0.58, 0.49, 0.41)), 0.6, (0.88, 0.85, 0.78, 1.0)),
     "office": (((0.56, 0.58, 0.6), (0.52, 0.54, 0.57)), 0.5, (0.85, 0.87, 0.88, 1.0)),
-    "kitchen": (((0.9, 0.9, 0.88), (0.72, 0.74, 0.76)), 0.4, (0.9, 0.88, 0.84, 1.0)),
+    "kitchen": (((0.78, 0.78, 0.76), (0.62, 0.64, 0.66)), 0.4, (0.9, 0.88, 0.84, 1.0)),
     "dining_room": (((0.55, 0.46, 0.38), (0.51, 0.43, 0.35)), 0.6, (0.84, 0.8, 0.74, 1.0)),
-    "shop": (((0.86, 0.86, 0.84), (0.8, 0.8, 0.78)), 0.6, (0.92, 0.92, 0.9, 1.0)),
+    "shop": (((0.74, 0.74, 0.72), (0.68, 0.68, 0.66)), 0.6, (0.92, 0.92, 0.9, 1.0)),
 }
 
 
@@ -343,8 +343,8 @@ class SceneBuilder:
         spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
         spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
         spec.option.impratio = 10.0
-        spec.visual.headlight.ambient = [0.3, 0.3, 0.3]
-        spec.visual.headlight.diffuse = [0.35, 0.35, 0.35]
+        spec.visual.headlight.ambient = [0.2, 0.2, 0.2]
+        spec.visual.headlight.diffuse = [0.25, 0.25, 0.25]
         spec.visual.headlight.specular = [0.05, 0.05, 0.05]
         spec.visual.quality.shadowsize = 4096
         spec.visual.global_.offwidth, spec.visual.global_.offheight = 1280, 960
@@ -366,9 +366,9 @@ class SceneBuilder:
             wb.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, pos=list(c), size=list(half), rgba=list(wall_rgba),
                         material="matte", group=fmt.STATIC_GROUP)
         wb.add_light(name="sun", type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, pos=[0, 0, h + 2.0], dir=[0.12, 0.2, -1.0],
-                     castshadow=True, diffuse=[0.55, 0.55, 0.52], specular=[0.1, 0.1, 0.1], ambient=[0.15, 0.15, 0.15])
+                     castshadow=True, diffuse=[0.5, 0.5, 0.48], specular=[0.1, 0.1, 0.1], ambient=[0.1, 0.1, 0.1])
         wb.add_light(name="ceiling", type=mujoco.mjtLightType.mjLIGHT_POINT, pos=[0, 0, h - 0.1], castshadow=False,
-                     diffuse=[0.3, 0.3, 0.3], attenuation=[1.0, 0.0, 0.0])
+                     diffuse=[0.2, 0.2, 0.2], attenuation=[1.0, 0.0, 0.0])
         spec.add_text(name=fmt.ROOM_TYPE_TEXT, data=self.room_type)
         spec.add_numeric(name=fmt.BOUNDS_NUMERIC, data=list(self.bounds), size=4)
         for f in self.furniture.values():
