@@ -28,14 +28,13 @@ def _bounds(model: mujoco.MjModel) -> np.ndarray:
     return np.asarray(model.numeric("hsi:bounds").data, float)
 
 
-def render_views(path: Path, shadows: bool = True) -> tuple[np.ndarray, np.ndarray]:
-    """(top, perspective) RGB images of the scene file ``path``."""
+def render_views(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """(top, perspective) RGB images of the scene file ``path``; shadows only in the perspective view."""
     model = mujoco.MjModel.from_xml_path(str(path))
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     x0, y0, x1, y1 = _bounds(model)
     renderer = open_renderer(model, W, H)
-    renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = shadows
     cam = mujoco.MjvCamera()
     cam.type = mujoco.mjtCamera.mjCAMERA_FREE
     cam.lookat[:] = ((x0 + x1) / 2, (y0 + y1) / 2, 0.0)
@@ -43,6 +42,7 @@ def render_views(path: Path, shadows: bool = True) -> tuple[np.ndarray, np.ndarr
     cam.orthographic, cam.elevation, cam.azimuth, cam.distance = 1, -90.0, 90.0, 8.0
     model.vis.global_.fovy = max(y1 - y0, (x1 - x0) * H / W) + 0.5
     renderer.update_scene(data, camera=cam)
+    renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
     top = renderer.render().copy()
 
     model.vis.global_.fovy = 50.0
@@ -55,12 +55,13 @@ def render_views(path: Path, shadows: bool = True) -> tuple[np.ndarray, np.ndarr
         if np.dot(view, normal) > 0:  # the camera looks through this wall from outside: hide it
             model.geom_rgba[model.geom(wall).id, 3] = 0.0
     renderer.update_scene(data, camera=cam)
+    renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = True
     persp = renderer.render().copy()
     renderer.close()
     return top, persp
 
 
-def contact_sheet(items: list[tuple[str, np.ndarray, np.ndarray]], columns: int = 3, cell: int = 300) -> Image.Image:
+def contact_sheet(items: list[tuple[str, np.ndarray, np.ndarray]], columns: int = 3, cell: int = 360) -> Image.Image:
     """A grid of (label, top, perspective) pairs, each view scaled to ``cell`` × 3/4 ``cell``."""
     ch = cell * 3 // 4
     rows = math.ceil(len(items) / columns)

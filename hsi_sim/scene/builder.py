@@ -184,7 +184,8 @@ class SceneBuilder:
         if name in self.furniture or name in self.objects:
             raise ValueError(f"body name {name!r} is used twice in scene {self.name!r}")
 
-    def _inside(self, poly: np.ndarray) -> bool:
+    def contains(self, poly: np.ndarray) -> bool:
+        """True when the floor polygon (K, 2) lies inside the room bounds."""
         x0, y0, x1, y1 = self.bounds
         return bool((poly[:, 0] >= x0 - TOUCH).all() and (poly[:, 0] <= x1 + TOUCH).all()
                     and (poly[:, 1] >= y0 - TOUCH).all() and (poly[:, 1] <= y1 + TOUCH).all())
@@ -196,7 +197,7 @@ class SceneBuilder:
         self._check_name(name)
         f = fur.Furniture(name, fur.design(kind, **params), float(x), float(y), float(yaw))
         poly = f.footprint
-        if not self._inside(poly):
+        if not self.contains(poly):
             raise ValueError(f"{name} ({kind}) at ({x:.2f}, {y:.2f}) leaves the room {self.bounds}")
         for other in list(self.furniture.values()) + [o for o in self.objects.values() if o.surface is None]:
             if polygons_overlap(poly, other.footprint):
@@ -239,18 +240,21 @@ class SceneBuilder:
         self._check_name(name)
         d = obj.design(category, **params)
         if on == "floor":
-            if isinstance(slot, int):
+            if isinstance(slot, (int, np.integer)):
                 raise ValueError(f"{name}: on the floor, slot must be world (x, y) in m")
             pos = (float(slot[0]), float(slot[1]), obj.REST_GAP)
             p = PlacedObject(name, d, pos, float(yaw), "floor", None)
-            if not self._inside(p.footprint):
+            if not self.contains(p.footprint):
                 raise ValueError(f"{name} ({category}) at {slot} leaves the room")
             blockers = list(self.furniture.values()) + [o for o in self.objects.values() if o.surface is None]
         else:
             if on not in self.furniture:
                 raise ValueError(f"{name}: no furniture named {on!r} to put it on")
             f = self.furniture[on]
-            index, uv = (slot, (0.0, 0.0)) if isinstance(slot, int) else (surface, (float(slot[0]), float(slot[1])))
+            if isinstance(slot, (int, np.integer)):
+                index, uv = int(slot), (0.0, 0.0)
+            else:
+                index, uv = surface, (float(slot[0]), float(slot[1]))
             surfaces = f.surfaces
             if not 0 <= index < len(surfaces):
                 raise ValueError(f"{name}: {on} ({f.kind}) has {len(surfaces)} place surfaces, not index {index}")
@@ -318,9 +322,9 @@ class SceneBuilder:
                 bad.append(a.site)
         return bad
 
-    def blocked_pairs(self, min_crossing: float = 0.1) -> list[tuple[str, str]]:
+    def blocked_pairs(self, min_crossing: float = 0.1, limit: int | None = None) -> list[tuple[str, str]]:
         """Anchor pairs whose straight floor path crosses at least ``min_crossing`` m of the footprint
-        of furniture neither of them belongs to or stands on."""
+        of furniture neither of them belongs to or stands on (the first ``limit`` found, or all)."""
         anchors = self.anchors()
         polys = {n: f.footprint for n, f in self.furniture.items()}
         out = []
@@ -331,6 +335,8 @@ class SceneBuilder:
                 p, q = a.pos[:2], b.pos[:2]
                 if any(segment_crossing(p, q, poly) >= min_crossing for n, poly in polys.items() if n not in (a.base, b.base)):
                     out.append((a.site, b.site))
+                    if limit is not None and len(out) >= limit:
+                        return out
         return out
 
     # ------------------------------------------------------------ output
@@ -352,19 +358,21 @@ class SceneBuilder:
         (rgb1, rgb2), tile, wall_rgba = STYLES[self.room_type]
         spec.add_texture(name="floor", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
                          rgb1=list(rgb1), rgb2=list(rgb2), width=512, height=512)
-        spec.add_material(name="floor", textures=["", "floor"], texrepeat=[0.5 / tile, 0.5 / tile], texuniform=True,
+        spec.add_material(name="floor", textures=["", "floor"], texrepeat=[1 / tile, 1 / tile], texuniform=True,
                           specular=0.1, shininess=0.2, reflectance=0.03)
+        spec.add_material(name="wall", specular=0.05, shininess=0.1, emission=0.3)
         sx, sy = self.size
         h, t = self.wall_height, 0.1
         wb = spec.worldbody
+        static = dict(group=fmt.STATIC_GROUP, contype=fmt.STATIC_COLLISION[0], conaffinity=fmt.STATIC_COLLISION[1])
         wb.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[sx / 2 + t, sy / 2 + t, 0.05],
-                    material="floor", group=fmt.STATIC_GROUP)
+                    material="floor", **static)
         for name, c, half in (("wall_x-", (-sx / 2 - t / 2, 0, h / 2), (t / 2, sy / 2 + t, h / 2)),
                               ("wall_x+", (sx / 2 + t / 2, 0, h / 2), (t / 2, sy / 2 + t, h / 2)),
                               ("wall_y-", (0, -sy / 2 - t / 2, h / 2), (sx / 2, t / 2, h / 2)),
                               ("wall_y+", (0, sy / 2 + t / 2, h / 2), (sx / 2, t / 2, h / 2))):
             wb.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, pos=list(c), size=list(half), rgba=list(wall_rgba),
-                        material="matte", group=fmt.STATIC_GROUP)
+                        material="wall", **static)
         wb.add_light(name="sun", type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, pos=[0, 0, h + 2.0], dir=[0.12, 0.2, -1.0],
                      castshadow=True, diffuse=[0.5, 0.5, 0.48], specular=[0.1, 0.1, 0.1], ambient=[0.1, 0.1, 0.1])
         wb.add_light(name="ceiling", type=mujoco.mjtLightType.mjLIGHT_POINT, pos=[0, 0, h - 0.1], castshadow=False,

@@ -4,7 +4,8 @@ A recipe (``sofa``, ``bed`` … in :data:`KINDS`) takes size parameters in metre
 :class:`Design` in the furniture's local frame: origin at the centre of its footprint on the
 floor, +x its **front** (the way a seated person faces, the side a shelf or counter is used
 from), y its width. :func:`add_furniture` writes a design as ONE static body (no joint) at
-(x, y) turned by ``yaw`` (radians about +z): geoms in ``format.STATIC_GROUP``, the category
+(x, y) turned by ``yaw`` (radians about +z): geoms in ``format.STATIC_GROUP`` with
+``format.STATIC_COLLISION`` bits, the category
 text ``hsi:category:BODY``, and the anchor sites of docs/scene-format.md:
 
 - ``BODY:sit_<n>``: the seated pelvis, 0.1 m above the seat surface; site x axis = facing.
@@ -25,6 +26,7 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+from scipy.spatial import ConvexHull
 
 from hsi_sim.scene import format as fmt
 from hsi_sim.scene.geometry import (
@@ -170,7 +172,8 @@ def add_furniture(spec: mujoco.MjSpec, furniture: Furniture) -> mujoco.MjsBody:
     f = furniture
     body = spec.worldbody.add_body(name=f.name, pos=[f.x, f.y, 0.0], quat=list(yaw_quat(f.yaw)))
     for part in f.design.parts:
-        add_part(spec, body, part, prefix=f"{f.name}/", group=fmt.STATIC_GROUP)
+        add_part(spec, body, part, prefix=f"{f.name}/", group=fmt.STATIC_GROUP, contype=fmt.STATIC_COLLISION[0],
+                 conaffinity=fmt.STATIC_COLLISION[1])
     spec.add_text(name=fmt.CATEGORY_PREFIX + f.name, data=f.kind)
     for name, a in zip(_anchor_names(f.design), f.design.anchors):
         body.add_site(name=f"{f.name}:{name}", pos=list(a.pos), quat=list(yaw_quat(a.yaw)), size=[0.04, 0, 0],
@@ -190,6 +193,12 @@ def _ngon(radius: float, n: int = 12) -> np.ndarray:
     """Regular n-gon circumscribing a circle of ``radius`` (a footprint that covers the circle)."""
     t = np.pi / n + 2 * np.pi * np.arange(n) / n
     return radius / np.cos(np.pi / n) * np.stack([np.cos(t), np.sin(t)], axis=1)
+
+
+def _hull2d(points: np.ndarray) -> np.ndarray:
+    """Counter-clockwise convex hull (K, 2) of floor points."""
+    pts = np.asarray(points, float)
+    return pts[ConvexHull(pts).vertices]
 
 
 def _bx(name: str, x0: float, x1: float, y0: float, y1: float, z0: float, z1: float, rgba: RGBA,
@@ -340,7 +349,8 @@ def office_chair(seat_height: float = 0.47, color: RGBA = GRAPHITE) -> Design:
         parts.append(_bx(f"armpost{i}", -0.05, -0.01, y - 0.015, y + 0.015, sh - 0.05, sh + 0.2, BLACK))
         parts.append(_slab(f"armpad{i}", -0.16, 0.1, y - 0.035, y + 0.035, sh + 0.2, sh + 0.23, BLACK, 0.03))
     anchor = Anchor("sit", (-0.04, 0.0, sh + SIT_ABOVE_SEAT))
-    return Design("office_chair", tuple(parts), _ngon(0.33, 10), (), (anchor,))
+    footprint = _hull2d(np.concatenate([_ngon(0.33, 10), [(-0.36, 0.24), (-0.36, -0.24)]]))
+    return Design("office_chair", tuple(parts), footprint, (), (anchor,))
 
 
 def stool(seat_height: float = 0.45, radius: float = 0.17, wood: RGBA = OAK) -> Design:
@@ -425,7 +435,7 @@ def side_table(diameter: float = 0.5, height: float = 0.55, wood: RGBA = OAK) ->
     for k in range(3):
         a = math.pi / 3 + 2 * math.pi * k / 3
         c, s = math.cos(a), math.sin(a)
-        parts.append(rod(f"leg{k}", (0.55 * r * c, 0.55 * r * s, h - 0.03), (0.8 * r * c, 0.8 * r * s, 0.0), 0.014, WALNUT))
+        parts.append(rod(f"leg{k}", (0.55 * r * c, 0.55 * r * s, h - 0.03), (0.8 * r * c, 0.8 * r * s, 0.014), 0.014, WALNUT))
     surf = Surface((0.0, 0.0, h), (r * 0.66, r * 0.66))
     return Design("side_table", tuple(parts), _ngon(r, 12), (surf,))
 
@@ -646,19 +656,17 @@ def plant(pot_radius: float = 0.18, height: float = 1.2, variant: int = 0, pot: 
     parts = [mesh_part("pot", frustum(0.72 * R, R, ph), (0, 0, ph / 2), pot),
              mesh_part("rim", frustum(R + 0.012, R + 0.012, 0.04), (0, 0, ph - 0.02), pot),
              Part("soil", "cylinder", (R - 0.015, 0.005), (0, 0, ph - 0.02), IDENTITY, SOIL)]
-    crown = max(height - 0.25, ph + 0.15)
+    crown = max(height - 0.3, ph + 0.2)
     parts.append(rod("stem", (0, 0, ph - 0.03), (0, 0, crown), 0.014, WALNUT))
-    spread = 1.25 * R
-    n = 7
-    reach = 0.0
-    for k in range(n):
-        a = 2 * math.pi * (k / n + 0.1 * rng.random())
-        rad = spread * (0.35 + 0.5 * rng.random()) if k else 0.0
-        size = (0.55 + 0.25 * rng.random()) * spread * 0.75
-        z = crown + (0.18 if k == 0 else (rng.random() - 0.4) * 0.3)
-        c = (rad * math.cos(a), rad * math.sin(a), min(z, height - size * 0.8))
-        sz = (size, size * (0.8 + 0.3 * rng.random()), size * 0.8)
-        parts.append(Part(f"leaf{k}", "ellipsoid", sz, c, IDENTITY, LEAF[k % len(LEAF)]))
+    spread, reach = 1.3 * R, 0.0
+    for k in range(10):
+        a = 2 * math.pi * (k / 9 + 0.08 * rng.random())
+        rad = spread * (0.45 + 0.35 * rng.random()) if k else 0.0
+        size = spread * (0.42 + 0.2 * rng.random())
+        z = crown + 0.15 if k == 0 else crown + (rng.random() - 0.55) * min(0.5, crown - ph)
+        sz = (size, size * (0.75 + 0.3 * rng.random()), size * (0.7 + 0.3 * rng.random()))
+        c = (rad * math.cos(a), rad * math.sin(a), min(z, height - sz[2]))
+        parts.append(Part(f"leaf{k}", "ellipsoid", sz, c, yaw_quat(a), LEAF[k % len(LEAF)]))
         reach = max(reach, math.hypot(c[0], c[1]) + max(sz[0], sz[1]))
     return Design("plant", tuple(parts), _ngon(max(R + 0.012, reach), 12))
 

@@ -105,10 +105,10 @@ def round_set(b: SceneBuilder, x: float, y: float, diameter: float, chairs: int,
 # ---------------------------------------------------------------- living rooms
 def living_room_01() -> SceneBuilder:
     b = SceneBuilder("living_room_01", "living_room", (6.0, 5.0))
-    sofa = wall(b, "sofa", "y-", 0.0, 0.04)
+    wall(b, "sofa", "y-", 0.0, 0.04)
     table = add(b, "coffee_table", 0.0, -0.6, PI / 2)
     tv = wall(b, "tv_stand", "y+", 0.0)
-    chair = add(b, "armchair", -2.2, -0.55, 0.0)
+    add(b, "armchair", -2.2, -0.55, 0.0)
     shelf = wall(b, "bookshelf", "x+", 0.8)
     add(b, "plant", 2.55, -2.05)
     add(b, "plant", -2.55, 2.05, variant=1, pot_radius=0.16)
@@ -123,7 +123,6 @@ def living_room_01() -> SceneBuilder:
     books(b, shelf, 2, 9, -0.4, seed=1)
     books(b, shelf, 3, 6, 0.05, seed=2)
     put(b, "box", shelf, (0.0, 0.2), surface=0, width=0.3, depth=0.25, height=0.2)
-    del chair, sofa
     return b
 
 
@@ -230,7 +229,7 @@ def bedroom_03() -> SceneBuilder:
     wall(b, "wardrobe", "y+", 0.9, wood=F.WALNUT)
     wall(b, "wardrobe", "y+", 2.12, wood=F.WALNUT)
     dresser = wall(b, "cabinet", "y-", 0.4, height=0.8, width=1.2, wood=F.WALNUT)
-    stool = add(b, "stool", 0.65, 0.2, 0.0, seat_height=0.45)
+    add(b, "stool", 0.65, 0.2, 0.0, seat_height=0.45)
     add(b, "armchair", 2.2, -1.6, 3 * PI / 4, color=F.SLATE)
     add(b, "lamp", 2.7, -0.55)
     tv = wall(b, "tv_stand", "x+", 0.6, width=1.2, tv_width=1.0)
@@ -241,7 +240,6 @@ def bedroom_03() -> SceneBuilder:
     put(b, "towel", dresser, (0.0, 0.3), yaw=0.1)
     put(b, "book", bed, 0, yaw=-0.4)
     put(b, "remote", tv, (0.0, 0.4), yaw=0.2)
-    del stool
     return b
 
 
@@ -289,7 +287,7 @@ def office_02() -> SceneBuilder:
     put(b, "laptop", desks[0], (0.0, 0.1))
     put(b, "keyboard", desks[1], (0.0, 0.0))
     put(b, "mouse", desks[1], (0.0, -0.35))
-    put(b, "mug", desks[2], (0.05, 0.4), yaw=0.8)
+    put(b, "mug", desks[2], (0.05, -0.4), yaw=0.8)
     put(b, "book", desks[3], (0.0, 0.4), yaw=0.3)
     put(b, "phone", table, (0.1, 0.2), yaw=0.6)
     put(b, "cup", table, (-0.1, -0.2))
@@ -351,7 +349,7 @@ def kitchen_03() -> SceneBuilder:
     wall(b, "fridge", "y+", 1.32)
     c1 = wall(b, "kitchen_counter", "x+", 0.4, length=1.8, upper=False, color=F.NAVY)
     table = dining_set(b, -0.6, -1.0, PI / 2, 1.6, 0.9, 2, spacing=1.15)
-    island_stool = add(b, "bar_stool", 2.0, -1.3, PI)
+    add(b, "bar_stool", 2.0, -1.3, PI)
     add(b, "plant", -2.65, -2.15, variant=15)
     wall(b, "cabinet", "x-", 0.2, width=1.0, height=0.9)
     put(b, "kettle", c0, 1)
@@ -363,7 +361,6 @@ def kitchen_03() -> SceneBuilder:
         put(b, "plate", table, (0.2 * (-1) ** k, v))
     put(b, "glass", table, (-0.25, 0.25))
     put(b, "bottle", table, (0.0, -0.7))
-    del island_stool
     return b
 
 

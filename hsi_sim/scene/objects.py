@@ -3,7 +3,7 @@
 Each category in :data:`CATEGORIES` is a recipe returning an :class:`ObjectDesign` in the
 object's local frame: origin at the centre of its base, z up, the base resting at z = 0 (flat,
 so that it stands still on a flat surface). :func:`add_object` writes it as a body with a free
-joint, geoms in ``format.DYNAMIC_GROUP``, the catalogue mass split over the geoms in
+joint, geoms in ``format.DYNAMIC_GROUP`` with ``format.OBJECT_COLLISION`` bits, the catalogue mass split over the geoms in
 proportion to their volumes, friction (1, 0.01, 0.0002) with ``condim`` 4 (sliding and
 torsional friction) so objects neither slide nor spin, the category text and the site
 ``BODY:grasp``: where an index finger reaches to grasp it (the side of a cup at 2/3 height,
@@ -387,7 +387,8 @@ def add_object(spec: mujoco.MjSpec, name: str, obj: ObjectDesign, pos: Vec3, yaw
     volumes = np.array([p.volume() for p in obj.parts])
     for part, v in zip(obj.parts, volumes):
         add_part(spec, body, part, prefix=f"{name}/", group=fmt.DYNAMIC_GROUP, mass=float(obj.mass * v / volumes.sum()),
-                 friction=list(FRICTION), condim=CONDIM)
+                 friction=list(FRICTION), condim=CONDIM, contype=fmt.OBJECT_COLLISION[0],
+                 conaffinity=fmt.OBJECT_COLLISION[1])
     spec.add_text(name=fmt.CATEGORY_PREFIX + name, data=obj.category)
     body.add_site(name=f"{name}:grasp", pos=list(obj.grasp), size=[0.01, 0, 0], group=GRASP_SITE_GROUP,
                   rgba=[1.0, 0.4, 0.1, 0.8])
