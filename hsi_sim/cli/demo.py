@@ -4,7 +4,8 @@ Loads a scene (``living_room_01`` by default) and a clip from the motion data (a
 walk), finds the longest straight walkable line of the room, lays the walk along it, fits the
 humanoid's bone lengths and qpos to it, and writes into ``--out``:
 ``demo.mp4`` (the walk), ``demo.png`` (a 2x2 sheet of frames), ``voxels.png`` (the dual voxel
-grid the model would see mid-walk, current grid blue, predictive grid orange),
+grid the model would see where the walk passes closest to furniture, current grid blue,
+predictive grid orange),
 ``trajectory.npz`` and ``report.json`` (the physical checks of ``hsi-sim check``).
 """
 
@@ -76,16 +77,23 @@ def longest_straight_walk(nav, rng: np.random.Generator, tries: int = 3000) -> t
     return best
 
 
-def lay_along(joints: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:
-    """A clip (N, 28, 3) moved to start at ``start`` heading to ``end``, cut where it gets there."""
+def lay_along(joints: np.ndarray, start: np.ndarray, end: np.ndarray, margin: float = 0.3) -> np.ndarray:
+    """A clip (N, 28, 3) turned so its pelvis travels from ``start`` towards ``end`` (by its own
+    overall direction of travel, not its first frame's facing), cut ``margin`` m before ``end``."""
     from hsi_sim import skeleton as sk
 
-    canon = sk.canonicalize(joints[None])[0][0]
-    d = np.asarray(end) - np.asarray(start)
-    placed = sk.from_frame(canon[None], np.array([start[0], start[1], 0.0]), np.arctan2(d[1], d[0]))[0]
-    travelled = np.linalg.norm(placed[:, 0, :2] - start, axis=1)
-    stop = int(np.argmax(travelled >= np.linalg.norm(d))) if np.any(travelled >= np.linalg.norm(d)) else len(placed)
-    return placed[: max(stop, 2)]
+    start, end = np.asarray(start, dtype=np.float64), np.asarray(end, dtype=np.float64)
+    length = float(np.linalg.norm(end - start))
+    pelvis = joints[:, 0, :2] - joints[0, 0, :2]
+    far = int(np.argmax(np.linalg.norm(pelvis, axis=1) >= length)) or len(joints) - 1
+    travel = np.arctan2(pelvis[far, 1], pelvis[far, 0])
+    want = np.arctan2(*(end - start)[::-1])
+    rot = sk.yaw_matrix(want - travel)
+    placed = (joints - np.array([joints[0, 0, 0], joints[0, 0, 1], 0.0])) @ rot.T + np.array([start[0], start[1], 0.0])
+    direction = (end - start) / max(length, 1e-9)
+    progress = (placed[:, 0, :2] - start) @ direction
+    done = np.flatnonzero(progress >= length - margin)
+    return placed[: max(int(done[0]) if len(done) else len(placed), 2)]
 
 
 def run(args: argparse.Namespace) -> int:
@@ -118,15 +126,20 @@ def run(args: argparse.Namespace) -> int:
     d = end - start
     camera = FollowCamera(azimuth=float(np.degrees(np.arctan2(d[1], d[0]))) - 100.0)
     with TrajectoryRenderer(scene.model, args.width, args.height, shadows=args.shadows, camera=camera,
-                            track_body="humanoid/pelvis", max_geom=40000) as renderer:
+                            track_body="humanoid/pelvis", max_geom=40000, bounds=scene.index.bounds) as renderer:
         frames = tqdm(renderer.frames(qpos), total=len(qpos), desc="render", unit="frame")
         video, count = write_mp4(frames, out / "demo.mp4")
         picks = np.linspace(0, len(qpos) - 1, 4).astype(int)
         tiles = [renderer.frame(qpos[i], snap=True) for i in picks]
-        mid = len(qpos) // 2
-        pelvis, yaw = fit.joints[mid, 0, :2], float(heading(fit.joints[mid]))
         voxelizer = LocalVoxelizer(scene.grid(), dynamic=DynamicStamp(scene.model))
-        dual = voxelizer.dual(pelvis, yaw, LOCOMOTION, end, data)
+
+        def grids_at(f: int):
+            p, h = fit.joints[f, 0, :2], float(heading(fit.joints[f]))
+            return p, h, voxelizer.dual(p, h, LOCOMOTION, end, data, outside_occupied=False)
+
+        # the still shows the walk where the character sees the most furniture (walls left out)
+        mid = max(range(0, len(qpos), 5), key=lambda f: int(grids_at(f)[2].sum()))
+        pelvis, yaw, dual = grids_at(mid)
         ahead = predictive_centre(pelvis, LOCOMOTION, end)
 
         def overlay(mjv_scene) -> None:

@@ -141,8 +141,10 @@ class LocalVoxelizer:
         self._kz = np.clip(kz, 0, grid.shape[2] - 1)
         self._flat = grid.occupied.ravel()  # gathers by flat index: (i * ny + j) * nz + k
 
-    def local(self, centre_xy: np.ndarray, heading: float, data: mujoco.MjData | None = None) -> np.ndarray:
-        """Occupancy (cells, cells, cells) [x, y, z] of the grid centred at ``centre_xy``."""
+    def local(self, centre_xy: np.ndarray, heading: float, data: mujoco.MjData | None = None,
+              outside_occupied: bool = True) -> np.ndarray:
+        """Occupancy (cells, cells, cells) [x, y, z] of the grid centred at ``centre_xy``
+        (``outside_occupied=False`` leaves cells beyond the room free, for pictures)."""
         c, s = np.cos(heading), np.sin(heading)
         world_xy = self._xy @ np.array([[c, s], [-s, c]]) + np.asarray(centre_xy, dtype=np.float64)[:2]
         ij = np.floor((world_xy - self.grid.origin[:2]) / self.grid.voxel).astype(np.int64)
@@ -150,7 +152,10 @@ class LocalVoxelizer:
         ij = np.clip(ij, 0, np.array(self.grid.shape[:2]) - 1)
         _, ny, nz = self.grid.shape
         occ = self._flat[((ij[:, 0] * ny + ij[:, 1]) * nz)[:, None] + self._kz[None, :]]
-        occ |= ~(ok[:, None] & self._kz_ok[None, :])
+        if outside_occupied:
+            occ |= ~(ok[:, None] & self._kz_ok[None, :])
+        else:
+            occ &= ok[:, None] & self._kz_ok[None, :]
         n = self.spec.cells
         occ = occ.reshape(n, n, n)
         if self.dynamic is not None and data is not None:
@@ -158,11 +163,11 @@ class LocalVoxelizer:
         return occ
 
     def dual(self, pelvis_xy: np.ndarray, heading: float, stage: str, goal_xy: np.ndarray | None = None,
-             data: mujoco.MjData | None = None) -> np.ndarray:
+             data: mujoco.MjData | None = None, outside_occupied: bool = True) -> np.ndarray:
         """(2, cells, cells, cells): current grid and predictive grid by the stage rule."""
-        current = self.local(pelvis_xy, heading, data)
+        current = self.local(pelvis_xy, heading, data, outside_occupied)
         target = predictive_centre(np.asarray(pelvis_xy)[:2], stage, goal_xy)
-        predictive = current.copy() if target is None else self.local(target, heading, data)
+        predictive = current.copy() if target is None else self.local(target, heading, data, outside_occupied)
         return np.stack([current, predictive])
 
 

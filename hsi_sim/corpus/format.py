@@ -7,7 +7,8 @@ stage type, key frame, hand contact frames, object and goals).
 
 On disk (``docs/data-format.md``): ``index.json`` (format version, sequences without arrays,
 segments) plus ``arrays.npz`` (all joints concatenated as float32 (sum N, 28, 3) with
-per-sequence offsets; object poses likewise). Writing is atomic (temporary files, then rename).
+per-sequence offsets; object poses as float32 rows (sum N * K, 7) with per-sequence object
+counts). Writing is atomic (temporary files, then rename).
 """
 
 from __future__ import annotations
@@ -49,6 +50,7 @@ class Segment:
     object: str | None = None
     pelvis_goal: list[float] | None = None
     hand_goal: list[float] | None = None
+    need_scene: bool = True  # whether the scene voxels condition the model for this text
 
     def __post_init__(self) -> None:
         if self.stage not in STAGES:
@@ -115,7 +117,7 @@ class Corpus:
         lengths = np.array([s.frames for s in self.sequences], dtype=np.int64)
         offsets = np.concatenate([[0], np.cumsum(lengths)])
         joints = np.concatenate([s.joints for s in self.sequences]) if self.sequences else np.zeros((0, 28, 3), np.float32)
-        poses = [s.object_pose.reshape(s.frames, -1) for s in self.sequences if s.object_names]
+        poses = [s.object_pose.reshape(-1, 7) for s in self.sequences if s.object_names]  # (N * K, 7) rows
         obj = np.concatenate(poses).astype(np.float32) if poses else np.zeros((0, 7), np.float32)
         obj_counts = np.array([len(s.object_names) for s in self.sequences], dtype=np.int64)
         tmp = folder / ".arrays.partial.npz"
@@ -150,8 +152,8 @@ class Corpus:
             k = int(counts[i])
             pose = None
             if k:
-                pose = obj[row: row + len(seq_joints)].reshape(len(seq_joints), k, 7)
-                row += len(seq_joints)
+                pose = obj[row: row + len(seq_joints) * k].reshape(len(seq_joints), k, 7)
+                row += len(seq_joints) * k
             sequences.append(Sequence(meta["name"], meta["scene"], seq_joints, list(meta["object_names"]), pose, meta["source"]))
         corpus = cls(sequences, [Segment(**s) for s in index["segments"]], index.get("meta", {}))
         corpus.validate()

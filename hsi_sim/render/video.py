@@ -2,9 +2,11 @@
 
 The camera follows a body (the pelvis by default): its look-at point is the body's position
 smoothed by a first-order filter with time constant ``smoothing_s`` seconds, at a fixed
-azimuth and elevation (degrees) and a distance (m) that is shortened, when a wall or piece of
-furniture would stand between camera and body, to 0.25 m in front of it (``mj_ray`` from the
-look-at point backwards over the scene's geom groups). Files are written atomically (temporary file,
+azimuth and elevation (degrees) and distance (m). When a wall or piece of furniture would stand
+between camera and body (``mj_ray`` from the look-at point backwards over the scene's geom
+groups), the camera swings (at most ``turn_rate`` degrees/s; stills jump) to the nearest
+azimuth, in 15-degree steps, with a clear view; if there is none it takes the clearest one and
+moves in to 0.25 m in front of the obstacle. Files are written atomically (temporary file,
 then rename); an interrupted video keeps the frames rendered so far.
 """
 
@@ -30,8 +32,9 @@ class FollowCamera:
     elevation: float = -18.0
     height: float = 0.9  # look-at height above the floor (z of the look-at point)
     smoothing_s: float = 0.4
-    avoid_walls: bool = True  # shorten the distance so no scene geom stands between camera and body
+    avoid_walls: bool = True  # turn, then shorten, so no scene geom stands between camera and body
     min_distance: float = 0.8
+    turn_rate: float = 90.0  # degrees per second the camera may swing round to find a clear view
     scene_groups: tuple[int, ...] = (0, 1)  # geom groups that can block the view (not the humanoid)
 
     def make(self) -> mujoco.MjvCamera:
@@ -57,8 +60,11 @@ class TrajectoryRenderer:
 
     def __init__(self, model: mujoco.MjModel, width: int = 640, height: int = 480, shadows: bool = False,
                  camera: FollowCamera | None = None, track_body: str | int = 0, fps: float = 30.0,
-                 max_geom: int = 10000) -> None:
+                 max_geom: int = 10000, bounds: np.ndarray | None = None) -> None:
+        """``bounds`` (xmin, ymin, xmax, ymax): keep the camera above the room's floor area, so it
+        cannot look in over the top of a wall."""
         self.model = model
+        self.bounds = None if bounds is None else np.asarray(bounds, dtype=np.float64)
         self.data = mujoco.MjData(model)
         self.renderer = open_renderer(model, width, height, max_geom)
         self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = bool(shadows)
@@ -68,6 +74,7 @@ class TrajectoryRenderer:
         self.body = model.body(track_body).id if isinstance(track_body, str) else int(track_body)
         self.fps = float(fps)
         self._lookat: np.ndarray | None = None
+        self._azimuth: float | None = None
 
     def close(self) -> None:
         self.renderer.close()
@@ -93,29 +100,59 @@ class TrajectoryRenderer:
             alpha = 1.0 - np.exp(-1.0 / (self.fps * max(self.camera_cfg.smoothing_s, 1e-6)))
             self._lookat = self._lookat + alpha * (target - self._lookat)
         self.camera.lookat[:] = self._lookat
-        self.camera.distance = self._clear_distance(self._lookat)
+        self._aim(self._lookat, snap or self._azimuth is None)
         self.renderer.update_scene(self.data, camera=self.camera)
         if overlay is not None:
             overlay(self.renderer.scene)
         return self.renderer.render()
 
-    def _clear_distance(self, lookat: np.ndarray) -> float:
+    def _clearance(self, lookat: np.ndarray, azimuth: float) -> float:
+        """Free distance (m) from ``lookat`` back towards a camera at ``azimuth`` (inf when clear)."""
         cfg = self.camera_cfg
-        if not cfg.avoid_walls:
-            return cfg.distance
-        az, el = np.deg2rad(cfg.azimuth), np.deg2rad(cfg.elevation)
+        az, el = np.deg2rad(azimuth), np.deg2rad(cfg.elevation)
         forward = np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
         groups = np.zeros(6, dtype=np.uint8)
         groups[list(cfg.scene_groups)] = 1
         geomid = np.array([-1], dtype=np.int32)
         hit = mujoco.mj_ray(self.model, self.data, lookat, -forward, groups, 1, -1, geomid)
-        if hit < 0 or hit > cfg.distance + 0.25:
-            return cfg.distance
-        return max(cfg.min_distance, hit - 0.25)
+        clear = np.inf if hit < 0 else float(hit)
+        if self.bounds is not None:  # where the backward ray leaves the room's floor area
+            for axis in (0, 1):
+                step = -forward[axis]
+                if abs(step) > 1e-9:
+                    wall = self.bounds[axis + 2] if step > 0 else self.bounds[axis]
+                    clear = min(clear, max(0.0, (wall - lookat[axis]) / step))
+        return clear
+
+    def _aim(self, lookat: np.ndarray, snap: bool) -> None:
+        """Set the camera's azimuth and distance for a clear view of ``lookat``."""
+        cfg = self.camera_cfg
+        current = cfg.azimuth if self._azimuth is None else self._azimuth
+        if not cfg.avoid_walls:
+            self._azimuth, self.camera.azimuth, self.camera.distance = current, current, cfg.distance
+            return
+        need = cfg.distance + 0.25
+        best, best_clear = current, self._clearance(lookat, current)
+        if best_clear < need:
+            for step in range(15, 181, 15):
+                for sign in (1, -1):
+                    clear = self._clearance(lookat, current + sign * step)
+                    if clear > best_clear + 1e-6:
+                        best, best_clear = current + sign * step, clear
+                if best_clear >= need:
+                    break
+        if not snap:
+            limit = cfg.turn_rate / self.fps
+            best = current + float(np.clip((best - current + 180.0) % 360.0 - 180.0, -limit, limit))
+            best_clear = self._clearance(lookat, best)
+        self._azimuth = best
+        self.camera.azimuth = best
+        self.camera.distance = cfg.distance if best_clear >= need else max(cfg.min_distance, best_clear - 0.25)
 
     def frames(self, qpos: np.ndarray) -> Iterator[np.ndarray]:
         """Frames of a trajectory (T, nq)."""
         self._lookat = None
+        self._azimuth = None
         for q in np.atleast_2d(qpos):
             yield self.frame(q)
 
