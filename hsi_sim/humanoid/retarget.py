@@ -105,7 +105,8 @@ def fit_shape(joints: np.ndarray, base: BodyShape | None = None, rigid_parts: bo
     the child offsets of each body with several child joints (pelvis: hips and spine; chest:
     neck and collars; head: eyes; hands: index and ring) are fitted as a rigid set
     (generalized Procrustes: per-frame Wahba rotations, then the mean offsets in the body frame,
-    three rounds), turned back onto the base shape's directions, and mirrored left/right."""
+    three rounds), turned back onto the base shape's directions, and mirrored left/right; the
+    ankle -> toe bone gets the pitch of the data's flat-standing feet (so soles meet the floor)."""
     joints = sk.check_joints(joints).reshape(-1, sk.NUM_JOINTS, 3)
     base = base or BodyShape.default()
     parents = np.array(sk.PARENTS[1:])
@@ -130,9 +131,28 @@ def fit_shape(joints: np.ndarray, base: BodyShape | None = None, rigid_parts: bo
             est = np.einsum("nji,nkj->ki", rot, observed) / len(observed)  # mean of R^T v
         est = est @ wahba(offsets[kids], est[None], np.ones(len(kids)))[0]  # undo the frame's drift
         offsets[kids] = est
+    _fit_foot_pitch(joints, offsets)
     flip = np.array([1.0, -1.0, 1.0])
     offsets = 0.5 * (offsets + offsets[mirror] * flip)
     return shape.with_offsets(offsets)
+
+
+def _fit_foot_pitch(joints: np.ndarray, offsets: np.ndarray) -> None:
+    """Give the ankle -> toe bone the pitch it has when the foot stands flat in the data.
+
+    Stance frames: the toe joint within 1 cm of its 5th-percentile height. The rest pitch is
+    the median over them of asin((z_ankle - z_toe) / length), so the humanoid's sole (built
+    flat in the rest pose) lies flat on the floor when the clip's foot does. In place."""
+    drops = []
+    for ankle, toe in zip(sk.ANKLES, sk.TOES):
+        z_toe, z_ankle = joints[:, toe, 2], joints[:, ankle, 2]
+        stance = z_toe <= np.percentile(z_toe, 5) + 0.01
+        drops.append(np.median(z_ankle[stance] - z_toe[stance]) / np.linalg.norm(offsets[toe]))
+    drop = float(np.clip(np.mean(drops), 0.0, 0.95))  # one pitch for both feet (they are mirrored)
+    for toe in sk.TOES:
+        length = float(np.linalg.norm(offsets[toe]))
+        horizontal = offsets[toe, :2] / max(np.linalg.norm(offsets[toe, :2]), 1e-9)
+        offsets[toe] = np.r_[horizontal * length * np.sqrt(1.0 - drop ** 2), -length * drop]
 
 
 class Retargeter:
