@@ -16,7 +16,6 @@ from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
-from scipy import ndimage
 
 from hsi_sim import skeleton as sk
 from hsi_sim.checks.surface import SurfacePoints, world_points
@@ -55,8 +54,7 @@ def scene_sdf(grid: OccupancyGrid, bounds: np.ndarray, points: np.ndarray) -> np
     the nearest grid cell's value (then the bound term decides). Floor not included."""
     p = np.asarray(points, dtype=np.float64)
     flat = p.reshape(-1, 3)
-    coords = ((flat - grid.origin) / grid.voxel - 0.5).T
-    inner = ndimage.map_coordinates(grid.sdf(), coords, order=1, mode="nearest", prefilter=False)
+    inner = grid.signed_distance(flat)
     x0, y0, x1, y1 = np.asarray(bounds, dtype=np.float64)
     walls = np.min(np.stack([flat[:, 0] - x0, x1 - flat[:, 0], flat[:, 1] - y0, y1 - flat[:, 1]]), axis=0)
     return np.minimum(inner, walls).reshape(p.shape[:-1])

@@ -23,7 +23,7 @@ from hsi_sim.humanoid.shape import BodyShape
 from hsi_sim.paths import scenes_dir
 from hsi_sim.scene import format as fmt
 from hsi_sim.scene.navigation import WalkableMap
-from hsi_sim.scene.occupancy import OccupancyGrid, scene_grid
+from hsi_sim.scene.occupancy import OccupancyGrid, geom_world_aabb, scene_grid
 
 
 @dataclass(frozen=True)
@@ -223,15 +223,12 @@ def _bounds(model: mujoco.MjModel, data: mujoco.MjData, static_bodies: set[int])
 
 
 def _geom_aabb(model: mujoco.MjModel, data: mujoco.MjData, geoms) -> tuple[np.ndarray, np.ndarray]:
-    """World AABB of geoms from MuJoCo's local boxes (geom_aabb: centre, half sizes)."""
+    """World AABB of a set of geoms (planes left out)."""
     lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
     for g in geoms:
-        if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE:
-            continue
-        c, h = model.geom_aabb[g][:3], model.geom_aabb[g][3:]
-        corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * h + c
-        world = corners @ data.geom_xmat[g].reshape(3, 3).T + data.geom_xpos[g]
-        lo, hi = np.minimum(lo, world.min(0)), np.maximum(hi, world.max(0))
+        if model.geom_type[g] != mujoco.mjtGeom.mjGEOM_PLANE:
+            a, b = geom_world_aabb(model, data, g)
+            lo, hi = np.minimum(lo, a), np.maximum(hi, b)
     return lo, hi
 
 

@@ -102,24 +102,13 @@ class OccupancyGrid:
         return field
 
     def signed_distance(self, points: np.ndarray) -> np.ndarray:
-        """Signed distance (N,) in metres of world points to the static geometry (negative =
-        penetration), trilinear between voxel centres; the floor plane is not part of it (use
-        z for the floor). Points off the grid get the value of the nearest grid cell."""
-        field = self.sdf()
-        p = (np.asarray(points, dtype=np.float64) - self.origin) / self.voxel - 0.5
-        upper = np.array(field.shape) - 1
-        p = np.clip(p, 0.0, upper)
-        i0 = np.minimum(np.floor(p).astype(np.int64), np.maximum(upper - 1, 0))
-        t = p - i0
-        out = np.zeros(p.shape[0])
-        for dx in (0, 1):
-            for dy in (0, 1):
-                for dz in (0, 1):
-                    w = ((t[:, 0] if dx else 1 - t[:, 0]) * (t[:, 1] if dy else 1 - t[:, 1])
-                         * (t[:, 2] if dz else 1 - t[:, 2]))
-                    ix = np.minimum(i0 + (dx, dy, dz), upper)
-                    out += w * field[ix[:, 0], ix[:, 1], ix[:, 2]]
-        return out
+        """Signed distance (...) in metres of world points (..., 3) to the static geometry
+        (negative = penetration), trilinear between voxel centres; the floor plane is not part
+        of it (use z for the floor). Points off the grid get the value of the nearest grid cell."""
+        p = np.asarray(points, dtype=np.float64)
+        coords = ((p.reshape(-1, 3) - self.origin) / self.voxel - 0.5).T
+        out = ndimage.map_coordinates(self.sdf(), coords, order=1, mode="nearest", prefilter=False)
+        return out.reshape(p.shape[:-1])
 
     # -- storage --------------------------------------------------------------------------------
     def save(self, path: str | os.PathLike) -> Path:
@@ -159,7 +148,8 @@ def static_geoms(model: mujoco.MjModel, groups: tuple[int, ...] = (fmt.STATIC_GR
     return np.array(ids, dtype=np.int64)
 
 
-def _world_aabb(model: mujoco.MjModel, data: mujoco.MjData, g: int) -> tuple[np.ndarray, np.ndarray]:
+def geom_world_aabb(model: mujoco.MjModel, data: mujoco.MjData, g: int) -> tuple[np.ndarray, np.ndarray]:
+    """World axis-aligned box (min, max corners) of geom ``g`` from MuJoCo's local box."""
     c, h = model.geom_aabb[g][:3], model.geom_aabb[g][3:]
     corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * h + c
     world = corners @ data.geom_xmat[g].reshape(3, 3).T + data.geom_xpos[g]
@@ -235,7 +225,7 @@ def build_grid(model: mujoco.MjModel, data: mujoco.MjData, bounds: np.ndarray, v
 
         iterator = tqdm(geoms, desc="occupancy", unit="geom")
     for g in iterator:
-        lo, hi = _world_aabb(model, data, g)
+        lo, hi = geom_world_aabb(model, data, g)
         if hi[2] < 0 or lo[2] > height:
             continue
         ia, ib = np.searchsorted(xs, lo[0] - 1e-9), np.searchsorted(xs, hi[0] + 1e-9)
