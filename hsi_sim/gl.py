@@ -41,6 +41,27 @@ def current_backend() -> str | None:
     return os.environ.get("MUJOCO_GL") or None
 
 
+def ensure_context_class() -> None:
+    """Make MuJoCo's renderer use the chosen headless backend even when ``mujoco`` was imported
+    before ``hsi_sim`` (then MuJoCo read no MUJOCO_GL and picked GLFW, which needs a display)."""
+    backend = current_backend()
+    if backend not in ("egl", "osmesa"):
+        return
+    try:
+        from mujoco.rendering.classic import gl_context
+    except ImportError:
+        return
+    current = getattr(gl_context, "GLContext", None)
+    if current is not None and current.__module__.startswith(f"mujoco.{backend}"):
+        return
+    if backend == "egl":
+        from mujoco.egl import GLContext
+    else:
+        os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+        from mujoco.osmesa import GLContext
+    gl_context.GLContext = GLContext
+
+
 def probe(backend: str, timeout: float = 30.0) -> tuple[bool, str]:
     """Try to open a 64x64 offscreen context with ``backend`` in a fresh process: (works, message)."""
     code = ("import mujoco; m = mujoco.MjModel.from_xml_string('<mujoco/>'); "

@@ -1,0 +1,48 @@
+"""Build the motion corpus: multi-stage, text-annotated sequences of real motion in our scenes
+(docs/data-format.md). Resumable: rerunning the same command continues an interrupted build."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+NAME = "corpus"
+HELP = "build the text-annotated motion corpus"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    sub = p.add_subparsers(dest="corpus_command", required=True, metavar="ACTION")
+    b = sub.add_parser("build", help="build sequences until --hours of motion exist", description=__doc__)
+    b.add_argument("--out", type=Path, required=True, help="corpus folder")
+    b.add_argument("--split", default="train", choices=("train", "eval"))
+    b.add_argument("--hours", type=float, default=1.0, help="hours of motion (default 1)")
+    b.add_argument("--seed", type=int, default=0)
+    b.add_argument("--workers", type=int, default=1, help="processes (default 1)")
+    b.add_argument("--generated", type=int, default=8, help="procedural rooms added to the library's (default 8)")
+    i = sub.add_parser("info", help="summarize a corpus")
+    i.add_argument("folder", type=Path)
+
+
+def run(args: argparse.Namespace) -> int:
+    from collections import Counter
+
+    from hsi_sim.corpus.format import Corpus
+
+    if args.corpus_command == "build":
+        from hsi_sim.corpus.build import build_corpus
+        from hsi_sim.paths import mocap_root
+
+        if mocap_root() is None:
+            from hsi_sim.errors import UserError
+
+            raise UserError("no motion data found; set HSI_SIM_MOCAP to the mocap folder (README, 'Motion data')")
+        corpus = build_corpus(args.out, args.split, args.hours, args.seed, args.workers, args.generated)
+    else:
+        corpus = Corpus.load(args.folder)
+    stages = Counter(s.stage for s in corpus.segments)
+    motions = Counter(s.motion_type for s in corpus.segments)
+    print(f"{len(corpus.sequences)} sequences, {corpus.hours:.3f} h, {len(corpus.segments)} segments, "
+          f"{len({s.scene for s in corpus.sequences})} scenes")
+    print("stages   " + ", ".join(f"{k} {v}" for k, v in stages.most_common()))
+    print("motions  " + ", ".join(f"{k} {v}" for k, v in motions.most_common()))
+    return 0

@@ -1,0 +1,459 @@
+"""Corpus generation: multi-stage, text-annotated sequences composed from motion pieces in scenes.
+
+One sequence (1-3 minutes) is a random tour of one scene: from a free spot the character does a
+chain of activities chosen from what the scene affords, each a few stages:
+
+- sit: walk to the front of a seat, sit down (CMU 113_15 adapted), maybe an in-place action
+  while seated is skipped, stand up;
+- lie: walk beside a bed or sofa, lie down, get up;
+- fetch: walk to a movable object, pick it up (CMU 111_18 with arm IK), maybe use it in place
+  (drink, read, phone call, ...), carry it to a support surface of other furniture, put it down;
+- gesture: an in-place action without an object (wave, raise a hand, bow, point, stretch, ...);
+- stroll: walk to a random free spot.
+
+Walking is motion matching on real clips along the scene's shortest paths
+(:mod:`hsi_sim.corpus.locomotion`); the other stages come from :mod:`hsi_sim.corpus.interactions`.
+A new piece starts from the previous piece's last pose: its first frames are blended onto it
+(decaying offset over ``BLEND_S``). Every stage becomes a :class:`Segment` with paraphrased
+texts (:mod:`hsi_sim.corpus.text`), its key frame, hand contact frames, object and goals.
+A held object rides its hand rigidly (T_obj = T_hand T_hand(grasp)^-1 T_obj(grasp)).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from hsi_sim import skeleton as sk
+from hsi_sim.corpus import interactions as act
+from hsi_sim.corpus.clip import FPS, MotionPiece
+from hsi_sim.corpus.format import Corpus, Segment, Sequence
+from hsi_sim.corpus.locomotion import LocomotionDatabase, synthesize_walk
+from hsi_sim.corpus.text import sample_texts
+from hsi_sim.errors import UserError
+from hsi_sim.rotations import matrix_to_quat, normalize, quat_to_matrix
+from hsi_sim.scene import Scene, load_scene
+
+BLEND_S = 0.5
+#: in-place actions that use a held object of these categories
+HAND_HELD = {
+    "drink": ("cup", "mug", "glass", "bottle", "can"), "eat": ("bowl", "apple", "orange", "banana", "plate"),
+    "read_book": ("book",), "phone_call": ("phone",), "play_gamepad": ("gamepad",), "type_laptop": ("laptop", "keyboard"),
+    "use_remote": ("remote",), "pour": ("kettle", "bottle", "jar"), "wipe": ("towel",),
+}
+GESTURES = ("wave_right_hand", "wave_left_hand", "wave_both_hands", "raise_right_hand", "raise_left_hand",
+            "raise_both_hands", "bow", "point", "stretch", "look_around", "squat")
+#: motion type -> text template key (text.TEMPLATES)
+TEXT_KEY = {"read_book": "read", "wave_right_hand": "wave", "wave_left_hand": "wave", "wave_both_hands": "wave",
+            "raise_right_hand": "raise_hand", "raise_left_hand": "raise_hand", "raise_both_hands": "raise_hand"}
+SEAT_CATEGORIES = ("sofa", "armchair", "chair", "office_chair", "stool", "bar_stool", "bed")
+
+
+def _yaw(pose: np.ndarray) -> float:
+    return float(sk.heading(pose))
+
+
+def hand_transform(joints: np.ndarray, hand: str) -> np.ndarray:
+    """4x4 frames (N, 4, 4) of a hand from wrist, index1 and ring1 joints (N, 28, 3)."""
+    side = "left" if hand == "left" else "right"
+    w, i, r = (joints[:, sk.INDEX[f"{side}_{n}"]] for n in ("wrist", "index1", "ring1"))
+    x = normalize(0.5 * (i + r) - w)
+    z = normalize(np.cross(x, i - r))
+    y = np.cross(z, x)
+    t = np.zeros((len(joints), 4, 4))
+    t[:, :3, 0], t[:, :3, 1], t[:, :3, 2], t[:, :3, 3], t[:, 3, 3] = x, y, z, w, 1.0
+    return t
+
+
+def _pose_to_matrix(pose7: np.ndarray) -> np.ndarray:
+    m = np.eye(4)
+    m[:3, :3] = quat_to_matrix(pose7[3:])
+    m[:3, 3] = pose7[:3]
+    return m
+
+
+def _matrix_to_pose(m: np.ndarray) -> np.ndarray:
+    return np.concatenate([m[..., :3, 3], matrix_to_quat(m[..., :3, :3])], axis=-1)
+
+
+@dataclass
+class _Held:
+    name: str
+    hand: str
+    grip: np.ndarray  # object pose in the hand frame (4, 4)
+
+
+@dataclass
+class SequenceBuilder:
+    """Builds one sequence in one scene (state: frames so far, held object, object poses)."""
+
+    scene: Scene
+    db: LocomotionDatabase
+    rng: np.random.Generator
+    text_split: str = "train"
+    pieces: list[np.ndarray] = field(default_factory=list)
+    segments: list[Segment] = field(default_factory=list)
+    object_tracks: dict[str, list[tuple[int, np.ndarray]]] = field(default_factory=dict)
+    held: _Held | None = None
+
+    def __post_init__(self) -> None:
+        data = self.scene.make_data()
+        m = self.scene.model
+        self.object_pose = {o.name: np.concatenate([data.xpos[o.body_id], data.xquat[o.body_id]])
+                            for o in self.scene.index.dynamic_objects}
+        self.object_base = {o.name: float(data.xpos[o.body_id][2] - o.aabb[0, 2]) for o in self.scene.index.dynamic_objects}
+        self.nav = self.scene.walkable()
+        del m
+
+    # -- frames ------------------------------------------------------------------------------------
+    @property
+    def frames(self) -> int:
+        return sum(len(p) for p in self.pieces)
+
+    @property
+    def pose(self) -> np.ndarray:
+        return self.pieces[-1][-1]
+
+    def start(self, xy: np.ndarray, yaw: float) -> None:
+        self.pieces.append(act.rest_pose((float(xy[0]), float(xy[1])), yaw)[None])
+
+    def _append(self, piece: MotionPiece) -> int:
+        """Blend ``piece`` onto the current pose and append it (its first frame replaces none:
+        frame 0 of the piece follows the last frame); returns the frame index of its frame 0."""
+        joints = piece.joints.copy()
+        n = min(len(joints), int(BLEND_S * FPS))
+        offset = self.pose - joints[0]
+        w = 0.5 * (1.0 + np.cos(np.linspace(0.0, np.pi, n)))
+        joints[:n] += w[:, None, None] * offset
+        first = self.frames
+        self.pieces.append(joints)
+        if self.held is not None:  # the held object rides the hand
+            if piece.object_pose is not None and piece.object_name == self.held.name:
+                track = piece.object_pose
+            else:
+                track = _matrix_to_pose(hand_transform(joints, self.held.hand) @ self.held.grip)
+            self.object_tracks.setdefault(self.held.name, []).append((first, track))
+            self.object_pose[self.held.name] = track[-1]
+        return first
+
+    def _segment(self, first: int, piece: MotionPiece, stage: str, texts: list[str], key: str | None = None,
+                 **extra) -> None:
+        end = first + piece.frames
+        key_frame = first + piece.events[key] if key and key in piece.events else None
+        self.segments.append(Segment(0, first, end, stage, piece.motion_type, texts, key_frame=key_frame,
+                                     end_range=key_frame if stage in ("locomotion", "scene_interaction") else None,
+                                     **extra))
+
+    def _texts(self, motion: str, obj: str | None = None, dest: str | None = None) -> list[str]:
+        return sample_texts(TEXT_KEY.get(motion, motion), self.rng, obj, dest, count=3, split=self.text_split)
+
+    # -- stages ------------------------------------------------------------------------------------
+    def walk_to(self, goal: np.ndarray, category: str | None, dest: str | None = None) -> bool:
+        """Walk along the shortest path to ``goal`` (x, y); False when it is too near or unreachable."""
+        here = self.pose[sk.PELVIS, :2]
+        try:
+            path = self.nav.shortest_path(here, np.asarray(goal)[:2], snap=0.5)
+        except UserError:
+            return False
+        if np.linalg.norm(np.diff(path, axis=0), axis=1).sum() < 0.6:
+            return False
+        piece = synthesize_walk(self.db, path, speed=float(self.rng.uniform(0.8, 1.4)), start_heading=_yaw(self.pose),
+                                rng=self.rng)
+        first = self._append(piece)
+        if self.held is not None:
+            texts = self._texts("carry", self.scene.object(self.held.name).category, category)
+        else:
+            texts = self._texts("walk", category) if category else self._texts("walk_free")
+        self._segment(first, piece, "locomotion", texts, "arrive", pelvis_goal=[float(path[-1][0]), float(path[-1][1])])
+        return True
+
+    def _approach(self, target: np.ndarray, lo: float, hi: float) -> np.ndarray | None:
+        """A walkable spot ``lo``..``hi`` m from ``target`` (x, y), facing it."""
+        cells = np.argwhere(self.nav.walkable)
+        xy = self.nav.to_xy(cells)
+        d = np.linalg.norm(xy - target[:2], axis=1)
+        ok = np.flatnonzero((d >= lo) & (d <= hi))
+        return None if len(ok) == 0 else xy[self.rng.choice(ok)]
+
+    def sit(self, name: str) -> bool:
+        obj = self.scene.object(name)
+        anchors = [a for a in obj.anchors if a.kind == "sit"]
+        if not anchors:
+            return False
+        a = anchors[self.rng.integers(len(anchors))]
+        front = a.pos[:2] + 0.6 * np.array([math.cos(a.facing), math.sin(a.facing)])
+        spot = front if self.nav.is_walkable(front) else self.nav.nearest_walkable(front, 0.4)
+        if spot is None or not self.walk_to(spot, obj.category):
+            return False
+        seat = float(a.pos[2] - act.SIT_ABOVE)
+        down = act.sit_down(self.pose, a.pos, a.facing, seat, self.rng)
+        first = self._append(down)
+        self._segment(first, down, "scene_interaction", self._texts("sit_down", obj.category), "seated",
+                      object=name, pelvis_goal=[float(a.pos[0]), float(a.pos[1])])
+        up = act.stand_up(self.pose, self.rng)
+        first = self._append(up)
+        self._segment(first, up, "scene_interaction", self._texts("stand_up", obj.category), "stand", object=name)
+        return True
+
+    def lie(self, name: str) -> bool:
+        obj = self.scene.object(name)
+        anchors = [a for a in obj.anchors if a.kind == "lie"]
+        if not anchors:
+            return False
+        a = anchors[0]
+        side = np.array([-math.sin(a.facing), math.cos(a.facing)])
+        for s in self.rng.permutation([1.0, -1.0]):
+            spot = self.nav.nearest_walkable(a.pos[:2] + s * 0.85 * side, 0.4)
+            if spot is not None:
+                break
+        else:
+            return False
+        if not self.walk_to(spot, obj.category):
+            return False
+        surface = float(a.pos[2] - act.SIT_ABOVE)
+        down = act.lie_down(self.pose, a.pos, a.facing, surface, self.rng)
+        first = self._append(down)
+        self._segment(first, down, "scene_interaction", self._texts("lie_down", obj.category), "lying",
+                      object=name, pelvis_goal=[float(a.pos[0]), float(a.pos[1])])
+        up = act.get_up(self.pose, surface, self.rng)
+        first = self._append(up)
+        self._segment(first, up, "scene_interaction", self._texts("get_up", obj.category), "stand", object=name)
+        return True
+
+    def fetch(self, name: str) -> bool:
+        obj = self.scene.object(name)
+        grasp = next((a for a in obj.anchors if a.kind == "grasp"), None)
+        places = [(o, a) for o in self.scene.index.objects.values() if not o.dynamic
+                  for a in o.anchors if a.kind == "place" and o.name != self._support_of(name)]
+        if grasp is None or not places:
+            return False
+        spot = self._approach(grasp.pos, 0.45, 0.75)
+        if spot is None or not self.walk_to(spot, obj.category):
+            return False
+        hand = "right" if self.rng.random() < 0.75 else "left"
+        target = grasp.pos.copy()
+        pick = act.pick_up(self.pose, self.object_pose[name], target, hand, self.rng, object_name=name)
+        contact = pick.events.get(f"contact_{hand}")
+        before = self.frames
+        self.held = None
+        first = self._append(pick)
+        self.object_tracks.setdefault(name, []).append((first, pick.object_pose))
+        self.object_pose[name] = pick.object_pose[-1]
+        grip = np.linalg.inv(hand_transform(pick.joints[-1:], hand)[0]) @ _pose_to_matrix(pick.object_pose[-1])
+        self.held = _Held(name, hand, grip)
+        extra = {f"{hand}_hand": before + contact} if contact is not None else {}
+        self._segment(first, pick, "reach", self._texts("pick_up", obj.category), f"contact_{hand}", object=name,
+                      hand_goal=[float(v) for v in target], **extra)
+        uses = [m for m, cats in HAND_HELD.items() if obj.category in cats and m in act.ACTIONS]
+        if uses and self.rng.random() < 0.7:
+            self.action(self.rng.choice(uses), obj.category)
+        furniture, place = places[self.rng.integers(len(places))]
+        spot = self._approach(place.pos, 0.45, 0.75)
+        if spot is None:
+            return True
+        self.walk_to(spot, furniture.category)
+        u = self.rng.uniform(-0.6, 0.6, size=2) * place.size[:2]
+        target = np.array([place.pos[0] + u[0], place.pos[1] + u[1], place.pos[2] + self.object_base[name] + 0.002])
+        put = act.put_down(self.pose, self.object_pose[name], target, hand, self.rng, object_name=name)
+        release = put.events.get(f"release_{hand}")
+        before = self.frames
+        first = self._append(put)
+        self.held = None
+        extra = {f"{hand}_hand": before + release} if release is not None else {}
+        self._segment(first, put, "release", self._texts("put_down", obj.category, furniture.category),
+                      f"release_{hand}", object=name, hand_goal=[float(v) for v in target], **extra)
+        return True
+
+    def action(self, motion: str, category: str | None = None) -> None:
+        held = None
+        if self.held is not None:
+            held = act.HeldObject(self.held.name, self.object_pose[self.held.name], self.held.hand)
+        piece = act.ACTIONS[motion](self.pose, self.rng, held_object=held)
+        first = self._append(piece)
+        self._segment(first, piece, "hand_held", self._texts(motion, category), None,
+                      object=self.held.name if self.held else None, need_scene=False)
+
+    def _support_of(self, name: str) -> str | None:
+        """The furniture an object stands on at load time (its place anchor box contains it)."""
+        p = self.object_pose[name][:3]
+        for o in self.scene.index.objects.values():
+            if not o.dynamic and np.all(p >= o.aabb[0] - 0.02) and np.all(p[:2] <= o.aabb[1][:2] + 0.02):
+                return o.name
+        return None
+
+    # -- the whole sequence ------------------------------------------------------------------------
+    def build(self, seconds: float) -> tuple[Sequence, list[Segment]]:
+        cells = np.argwhere(self.nav.walkable)
+        if len(cells) == 0:
+            raise UserError(f"scene {self.scene.name} has no walkable floor")
+        self.start(self.nav.to_xy(cells[self.rng.integers(len(cells))]), float(self.rng.uniform(-math.pi, math.pi)))
+        seats = [o.name for o in self.scene.index.objects.values() if any(a.kind == "sit" for a in o.anchors)]
+        beds = [o.name for o in self.scene.index.objects.values() if any(a.kind == "lie" for a in o.anchors)]
+        movable = [o.name for o in self.scene.index.dynamic_objects if any(a.kind == "grasp" for a in o.anchors)]
+        failures = 0
+        while self.frames < seconds * FPS and failures < 12:
+            kind = self.rng.choice(["sit", "lie", "fetch", "gesture", "stroll"], p=[0.3, 0.1, 0.35, 0.15, 0.1])
+            ok = False
+            if kind == "sit" and seats:
+                ok = self.sit(self.rng.choice(seats))
+            elif kind == "lie" and beds:
+                ok = self.lie(self.rng.choice(beds))
+            elif kind == "fetch" and movable:
+                ok = self.fetch(self.rng.choice(movable))
+            elif kind == "gesture":
+                self.action(str(self.rng.choice([g for g in GESTURES if g in act.ACTIONS])))
+                ok = True
+            elif kind == "stroll":
+                spot = self._approach(self.pose[sk.PELVIS, :2], 1.5, 4.0)
+                ok = spot is not None and self.walk_to(spot, None)
+            failures = 0 if ok else failures + 1
+        joints = np.concatenate(self.pieces)
+        names = sorted(str(n) for n in self.object_tracks)
+        pose = None
+        if names:
+            pose = np.zeros((len(joints), len(names), 7))
+            for k, name in enumerate(names):
+                start_pose = self.object_tracks[name][0][1][0]
+                pose[:, k] = start_pose
+                for first, track in self.object_tracks[name]:
+                    pose[first: first + len(track), k] = track
+                    pose[first + len(track):, k] = track[-1]
+        return Sequence("", self.scene.name, joints, names, pose), self.segments
+
+
+# -- a whole corpus ------------------------------------------------------------------------------
+LICENCE = ("built from Bandai-Namco Research Motion (CC BY-NC 4.0: non-commercial use, attribution) and "
+           "CMU Graphics Lab Motion Capture Database clips (mocap.cs.cmu.edu, NSF EIA-0196217); "
+           "the corpus and anything trained on it are non-commercial")
+
+
+def scenes_for(split: str, generated: int, seed: int) -> list[str]:
+    """Scene references for a split: the library's scenes of that split, plus ``generated``
+    procedural rooms (written once under the cache folder, deterministic by seed and split)."""
+    from hsi_sim.paths import cache_dir
+    from hsi_sim.scene.generate import generate_scenes
+    from hsi_sim.scene.loader import library_manifest
+
+    names = [e["name"] for e in library_manifest() if e["split"] == split]
+    if generated > 0:
+        folder = cache_dir() / "generated_scenes" / f"{split}_{seed}_{generated}"
+        manifest = folder / "manifest.json"
+        if not manifest.is_file():
+            generate_scenes(generated, seed + (0 if split == "train" else 7919), folder, split=split)
+        import json
+
+        names += [str(folder / e["path"]) for e in json.loads(manifest.read_text())]
+    if not names:
+        raise UserError(f"no scenes for split {split!r}; the library manifest lists none")
+    return names
+
+
+def build_one(index: int, scene: str, seed: int, split: str, seconds: tuple[float, float] = (60.0, 180.0)) -> Corpus:
+    """Sequence ``index`` (deterministic in (seed, index)) as a one-sequence corpus."""
+    rng = np.random.default_rng([seed, index])
+    db = _database()
+    builder = SequenceBuilder(load_scene(scene), db, rng, text_split="train" if split == "train" else "all")
+    seq, segs = builder.build(float(rng.uniform(*seconds)))
+    seq.name = f"{Path(scene).stem}_{index:05d}"
+    seq.source = f"hsi-sim corpus build, seed {seed}, sequence {index}"
+    return Corpus([seq], segs, {})
+
+
+_DB: LocomotionDatabase | None = None
+
+
+def _database() -> LocomotionDatabase:
+    global _DB
+    if _DB is None:
+        _DB = LocomotionDatabase.build()
+    return _DB
+
+
+def _shard(out: Path, index: int) -> Path:
+    return out / "shards" / f"{index:05d}"
+
+
+def _build_shard(args: tuple[int, str, int, str, str]) -> tuple[int, float]:
+    index, scene, seed, split, out = args
+    corpus = build_one(index, scene, seed, split)
+    corpus.save(_shard(Path(out), index))
+    return index, corpus.sequences[0].frames / FPS
+
+
+def build_corpus(out: str | os.PathLike, split: str = "train", hours: float = 1.0, seed: int = 0, workers: int = 1,
+                 generated: int = 8, progress: bool = True) -> Corpus:
+    """Build sequences until ``hours`` of motion exist (shards under ``out/shards`` are kept, so an
+    interrupted build resumes where it stopped), then merge them into ``out`` (index.json +
+    arrays.npz). Sequence i uses scene i mod len(scenes) and the random stream (seed, i)."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from tqdm import tqdm
+
+    if split not in ("train", "eval"):
+        raise UserError(f"--split must be train or eval, got {split!r}")
+    if hours <= 0 or workers < 1:
+        raise UserError("--hours must be positive and --workers at least 1")
+    out = Path(out)
+    try:
+        (out / "shards").mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"cannot write to {out} ({exc.strerror}); choose another --out") from exc
+    scenes = scenes_for(split, generated, seed)
+    done: dict[int, float] = {}
+    for shard in sorted((out / "shards").glob("[0-9]*")):
+        if (shard / "index.json").is_file():
+            done[int(shard.name)] = Corpus.load(shard).sequences[0].frames / FPS
+    target = hours * 3600.0
+    bar = tqdm(total=int(target), unit="s", desc=f"corpus {split} (seconds of motion)", disable=not progress)
+    bar.update(int(sum(done.values())))
+    index = 0
+    try:
+        with ProcessPoolExecutor(max_workers=workers) if workers > 1 else _Serial() as pool:
+            while sum(done.values()) < target:
+                batch = []
+                while len(batch) < max(workers, 1) * 2:
+                    if index not in done:
+                        batch.append((index, scenes[index % len(scenes)], seed, split, str(out)))
+                    index += 1
+                for i, seconds in pool.map(_build_shard, batch):
+                    done[i] = seconds
+                    bar.update(int(seconds))
+                    if sum(done.values()) >= target:
+                        break
+    finally:
+        bar.close()
+    return merge_shards(out, split, seed)
+
+
+class _Serial:
+    """``ProcessPoolExecutor``'s map, in this process."""
+
+    def __enter__(self) -> "_Serial":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        return None
+
+    def map(self, fn, items):
+        return map(fn, items)
+
+
+def merge_shards(out: Path, split: str, seed: int) -> Corpus:
+    """All shards under ``out/shards`` as one corpus saved in ``out``."""
+    sequences, segments = [], []
+    for shard in sorted((out / "shards").glob("[0-9]*")):
+        if not (shard / "index.json").is_file():
+            continue
+        part = Corpus.load(shard)
+        for seg in part.segments:
+            seg.sequence += len(sequences)
+        sequences += part.sequences
+        segments += part.segments
+    corpus = Corpus(sequences, segments, {"split": split, "seed": seed, "hours": 0.0, "licence": LICENCE})
+    corpus.meta["hours"] = round(corpus.hours, 4)
+    corpus.save(out)
+    return corpus

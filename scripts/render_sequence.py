@@ -1,0 +1,59 @@
+"""Render a corpus sequence in its scene to a contact sheet (and optionally an MP4), to look at.
+
+    python scripts/render_sequence.py CORPUS_DIR INDEX OUT.png [--video OUT.mp4]
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+import hsi_sim  # noqa: F401
+from hsi_sim.corpus.format import Corpus
+from hsi_sim.humanoid.retarget import retarget
+from hsi_sim.render.video import FollowCamera, TrajectoryRenderer, write_mp4, write_png
+from hsi_sim.scene import load_scene
+
+
+def scene_qpos(corpus: Corpus, index: int):
+    seq = corpus.sequences[index]
+    fit = retarget(seq.joints)
+    scene = load_scene(seq.scene, shape=fit.humanoid.shape)
+    data = scene.make_data()
+    qpos = np.repeat(data.qpos[None], seq.frames, axis=0)
+    qpos[:, scene.qpos_index] = fit.qpos
+    for k, name in enumerate(seq.object_names):
+        adr = scene.model.jnt_qposadr[scene.model.body(name).jntadr[0]]
+        qpos[:, adr: adr + 7] = seq.object_pose[:, k]
+    return scene, qpos, fit
+
+
+def main() -> None:
+    p = argparse.ArgumentParser()
+    p.add_argument("corpus")
+    p.add_argument("index", type=int)
+    p.add_argument("out")
+    p.add_argument("--video")
+    p.add_argument("--tiles", type=int, default=12)
+    args = p.parse_args()
+    corpus = Corpus.load(args.corpus)
+    scene, qpos, fit = scene_qpos(corpus, args.index)
+    segs = [s for s in corpus.segments if s.sequence == args.index]
+    with TrajectoryRenderer(scene.model, 480, 360, camera=FollowCamera(distance=3.2, elevation=-25), track_body="humanoid/pelvis",
+                            bounds=scene.index.bounds) as r:
+        picks = [min(s.key_frame if s.key_frame is not None else (s.start + s.end) // 2, len(qpos) - 1) for s in segs][: args.tiles]
+        tiles = [r.frame(qpos[f], snap=True) for f in picks]
+        if args.video:
+            write_mp4(r.frames(qpos), args.video)
+    while len(tiles) % 4:
+        tiles.append(np.zeros_like(tiles[0]))
+    rows = [np.concatenate(tiles[i: i + 4], axis=1) for i in range(0, len(tiles), 4)]
+    write_png(np.concatenate(rows, axis=0), args.out)
+    for s, f in zip(segs, picks):
+        print(f, s.stage, s.motion_type, s.texts[0])
+    print("retarget error mm", round(fit.mean_error_mm, 2))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,50 @@
+import numpy as np
+import pytest
+
+from hsi_sim.paths import mocap_root
+
+pytestmark = pytest.mark.skipif(mocap_root() is None, reason="motion data not found (HSI_SIM_MOCAP)")
+
+
+def test_sequence_is_multi_stage_and_consistent():
+    from hsi_sim.corpus.build import build_one
+    from hsi_sim.corpus.format import STAGES
+
+    corpus = build_one(3, "living_room_01", seed=11, split="train", seconds=(40.0, 41.0))
+    seq = corpus.sequences[0]
+    assert seq.frames >= 40 * 30 and seq.scene == "living_room_01"
+    segs = corpus.segments
+    assert len({s.stage for s in segs}) >= 3 and all(s.stage in STAGES for s in segs)
+    # segments tile the sequence in order after the first frame, each with paraphrases
+    assert segs[0].start <= 1 and segs[-1].end == seq.frames
+    assert all(a.end == b.start for a, b in zip(segs[:-1], segs[1:]))
+    assert all(len(s.texts) >= 1 and s.texts[0] for s in segs)
+    # no jumps: the pelvis moves less than 10 cm between frames (30 fps)
+    step = np.linalg.norm(np.diff(seq.joints[:, 0], axis=0), axis=1)
+    assert step.max() < 0.1
+    # feet stay near the floor level: the lowest joint of every frame within [-2 cm, 0.6 m]
+    low = seq.joints[:, :, 2].min(axis=1)
+    assert low.min() > -0.02
+    for s in segs:
+        if s.stage == "reach" and s.hand_goal is not None:
+            hand = s.right_hand if s.right_hand is not None else s.left_hand
+            finger = seq.joints[hand, 24 if s.left_hand is not None else 26]
+            assert np.linalg.norm(finger - np.array(s.hand_goal)) < 0.08
+        if s.motion_type == "sit_down" and s.key_frame is not None:
+            assert np.linalg.norm(seq.joints[s.key_frame, 0, :2] - np.array(s.pelvis_goal)) < 0.1
+
+
+def test_build_is_deterministic_and_resumable(tmp_path):
+    from hsi_sim.corpus.build import build_corpus
+    from hsi_sim.corpus.format import Corpus
+
+    a = build_corpus(tmp_path / "a", "eval", hours=0.01, seed=5, generated=0, progress=False)
+    assert a.meta["split"] == "eval" and "non-commercial" in a.meta["licence"]
+    assert {s.scene for s in a.sequences} <= {"bedroom_02", "office_02", "dining_room_02"}
+    b = build_corpus(tmp_path / "b", "eval", hours=0.01, seed=5, generated=0, progress=False)
+    np.testing.assert_array_equal(a.sequences[0].joints, b.sequences[0].joints)
+    shards = sorted((tmp_path / "a" / "shards").iterdir())
+    mtime = shards[0].stat().st_mtime_ns
+    again = build_corpus(tmp_path / "a", "eval", hours=0.01, seed=5, generated=0, progress=False)  # resumes: nothing new
+    assert shards[0].stat().st_mtime_ns == mtime and len(again.sequences) == len(a.sequences)
+    assert Corpus.load(tmp_path / "a").segments == a.segments
