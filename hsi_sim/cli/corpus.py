@@ -21,6 +21,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     b.add_argument("--generated", type=int, default=8, help="procedural rooms added to the library's (default 8)")
     i = sub.add_parser("info", help="summarize a corpus")
     i.add_argument("folder", type=Path)
+    st = sub.add_parser("stats", help="quality statistics (foot sliding, penetration, hand-object gap, ...)")
+    st.add_argument("folder", type=Path)
+    st.add_argument("--json", action="store_true", help="one JSON object")
+    st.add_argument("--no-penetration", action="store_true", help="skip the (slower) skin penetration")
+    sh = sub.add_parser("sheet", help="contact sheet: a key frame of each motion type")
+    sh.add_argument("folder", type=Path)
+    sh.add_argument("--out", type=Path, required=True, help="PNG file")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -28,6 +35,24 @@ def run(args: argparse.Namespace) -> int:
 
     from hsi_sim.corpus.format import Corpus
 
+    if args.corpus_command == "stats":
+        import json
+
+        from hsi_sim.corpus.stats import corpus_stats
+
+        stats = corpus_stats(Corpus.load(args.folder), penetration=not args.no_penetration, progress=not args.json)
+        if args.json:
+            print(json.dumps(stats))
+        else:
+            for k, v in stats.items():
+                print(f"{k:<24} {v:.4g}" if isinstance(v, float) else f"{k:<24} {v}")
+        return 0
+    if args.corpus_command == "sheet":
+        from hsi_sim.corpus.stats import contact_sheet
+
+        path, motions = contact_sheet(Corpus.load(args.folder), args.out)
+        print(f"{path}: {len(motions)} motion types")
+        return 0
     if args.corpus_command == "build":
         from hsi_sim.corpus.build import build_corpus
         from hsi_sim.paths import mocap_root

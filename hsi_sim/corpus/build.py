@@ -39,6 +39,12 @@ from hsi_sim.rotations import matrix_to_quat, normalize, quat_to_matrix
 from hsi_sim.scene import Scene, load_scene
 
 BLEND_S = 0.5
+#: walks are planned with this clearance (m) and must keep the pelvis on the 0.25 m map
+PLAN_CLEARANCE = 0.3
+WALK_TRIES = 3
+TURN_BEFORE_WALK = np.deg2rad(45.0)  # larger heading changes are turned on the spot before walking
+GESTURE_CLEARANCE = 0.7  # m of free floor around the pelvis for bowing, squatting, stretching
+OFF_FLOOR = 0.05  # share of a walk's frames (away from its ends) the pelvis may spend off that map
 #: in-place actions that use a held object of these categories
 HAND_HELD = {
     "drink": ("cup", "mug", "glass", "bottle", "can"), "eat": ("bowl", "apple", "orange", "banana", "plate"),
@@ -107,6 +113,7 @@ class SequenceBuilder:
                             for o in self.scene.index.dynamic_objects}
         self.object_base = {o.name: float(data.xpos[o.body_id][2] - o.aabb[0, 2]) for o in self.scene.index.dynamic_objects}
         self.nav = self.scene.walkable()
+        self.plan = self.scene.walkable(PLAN_CLEARANCE)  # paths keep farther from furniture than needed
         del m
 
     # -- frames ------------------------------------------------------------------------------------
@@ -153,23 +160,53 @@ class SequenceBuilder:
 
     # -- stages ------------------------------------------------------------------------------------
     def walk_to(self, goal: np.ndarray, category: str | None, dest: str | None = None) -> bool:
-        """Walk along the shortest path to ``goal`` (x, y); False when it is too near or unreachable."""
+        """Walk along the shortest path to ``goal`` (x, y); False when it is too near, unreachable,
+        or every try strays off the walkable floor (the pelvis off the 0.25 m-clearance map in more
+        than OFF_FLOOR of the frames more than 0.5 m from both ends: the body would brush through
+        furniture)."""
         here = self.pose[sk.PELVIS, :2]
         try:
-            path = self.nav.shortest_path(here, np.asarray(goal)[:2], snap=0.5)
+            path = self.plan.shortest_path(here, np.asarray(goal)[:2], snap=0.6)
         except UserError:
             return False
         if np.linalg.norm(np.diff(path, axis=0), axis=1).sum() < 0.6:
             return False
-        piece = synthesize_walk(self.db, path, speed=float(self.rng.uniform(0.8, 1.4)), start_heading=_yaw(self.pose),
-                                rng=self.rng)
+        direction = path[1] - path[0]
+        want = float(np.arctan2(direction[1], direction[0]))
+        turn = (want - _yaw(self.pose) + np.pi) % (2 * np.pi) - np.pi
+        for _ in range(WALK_TRIES):
+            start_yaw = _yaw(self.pose) if abs(turn) < TURN_BEFORE_WALK else want
+            piece = synthesize_walk(self.db, path, speed=float(self.rng.uniform(0.8, 1.4)),
+                                    start_heading=start_yaw, rng=self.rng)
+            if self._stays_on_floor(piece.joints[:, sk.PELVIS, :2], path[0], path[-1]):
+                break
+        else:
+            return False
+        if abs(turn) >= TURN_BEFORE_WALK:  # face the way first: a pivot on the spot
+            piece = MotionPiece(np.concatenate([self._pivot(turn), piece.joints]), piece.motion_type,
+                                {k: v + self._last_pivot for k, v in piece.events.items()}, source=piece.source)
         first = self._append(piece)
         if self.held is not None:
             texts = self._texts("carry", self.scene.object(self.held.name).category, category)
+            piece.motion_type = "carry"
         else:
             texts = self._texts("walk", category) if category else self._texts("walk_free")
         self._segment(first, piece, "locomotion", texts, "arrive", pelvis_goal=[float(path[-1][0]), float(path[-1][1])])
         return True
+
+    def _pivot(self, turn: float) -> np.ndarray:
+        """The current pose turned by ``turn`` rad about the pelvis's vertical axis, at up to
+        180 deg/s with eased timing (feet pivot with the body): frames (K, 28, 3)."""
+        k = max(8, int(abs(turn) / np.pi * FPS))
+        t = np.linspace(0.0, 1.0, k)
+        angles = turn * t * t * (3.0 - 2.0 * t)
+        centre = np.array([*self.pose[sk.PELVIS, :2], 0.0])
+        self._last_pivot = k
+        return (self.pose - centre) @ np.transpose(sk.yaw_matrix(angles), (0, 2, 1)) + centre
+
+    def _stays_on_floor(self, pelvis: np.ndarray, start: np.ndarray, end: np.ndarray) -> bool:
+        away = (np.linalg.norm(pelvis - start, axis=1) > 0.5) & (np.linalg.norm(pelvis - end, axis=1) > 0.5)
+        return bool(np.mean(~self.nav.is_walkable(pelvis[away])) <= OFF_FLOOR) if away.any() else True
 
     def _approach(self, target: np.ndarray, lo: float, hi: float) -> np.ndarray | None:
         """A walkable spot ``lo``..``hi`` m from ``target`` (x, y), facing it."""
@@ -268,6 +305,20 @@ class SequenceBuilder:
                       f"release_{hand}", object=name, hand_goal=[float(v) for v in target], **extra)
         return True
 
+    def gesture(self) -> bool:
+        """An in-place action without an object, where there is room for it: the pelvis on the
+        GESTURE_CLEARANCE map (walking to a spot of it first when needed)."""
+        room = self.scene.walkable(GESTURE_CLEARANCE)
+        if not room.is_walkable(self.pose[sk.PELVIS, :2]):
+            cells = np.argwhere(room.walkable)
+            if len(cells) == 0:
+                return False
+            spot = room.to_xy(cells[self.rng.integers(len(cells))])
+            if not self.walk_to(spot, None) or not room.is_walkable(self.pose[sk.PELVIS, :2]):
+                return False
+        self.action(str(self.rng.choice([g for g in GESTURES if g in act.ACTIONS])))
+        return True
+
     def action(self, motion: str, category: str | None = None) -> None:
         held = None
         if self.held is not None:
@@ -305,8 +356,7 @@ class SequenceBuilder:
             elif kind == "fetch" and movable:
                 ok = self.fetch(self.rng.choice(movable))
             elif kind == "gesture":
-                self.action(str(self.rng.choice([g for g in GESTURES if g in act.ACTIONS])))
-                ok = True
+                ok = self.gesture()
             elif kind == "stroll":
                 spot = self._approach(self.pose[sk.PELVIS, :2], 1.5, 4.0)
                 ok = spot is not None and self.walk_to(spot, None)
