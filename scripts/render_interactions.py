@@ -35,7 +35,7 @@ from hsi_sim.scene.room import HUMANOID_PREFIX, build_room
 W, H = 400, 400
 WOOD, CLOTH, RED = (0.55, 0.38, 0.22, 1.0), (0.45, 0.55, 0.7, 1.0), (0.85, 0.15, 0.1, 1.0)
 CHAIR = np.array([2.0, 1.5])   # seat centre, faces -x
-STOOL = np.array([2.0, -1.5])  # faces -x
+STOOL = np.array([2.3, -0.3])  # faces -x
 BED = np.array([-1.8, 1.4])    # 2.0 x 1.4 m, head toward +y... along x: head at -x
 TABLE = np.array([-1.6, -1.6])
 SHELF = np.array([0.6, -2.9])
@@ -91,7 +91,7 @@ def demos(rng: np.random.Generator) -> list[tuple[str, Callable[[], MotionPiece]
     @once
     def lie() -> MotionPiece:
         s = standing(BED[0] + 0.2, BED[1] - 1.3, 1.6)
-        return ia.lie_down(s, np.array([BED[0] + 0.1, BED[1], 0.65]), math.pi, 0.55, rng, edge_offset=0.55)
+        return ia.lie_down(s, np.array([BED[0] + 0.1, BED[1], 0.65]), math.pi, 0.55, rng)
 
     @once
     def pick() -> MotionPiece:
@@ -122,7 +122,7 @@ def demos(rng: np.random.Generator) -> list[tuple[str, Callable[[], MotionPiece]
     out = [("sit_down chair 0.45", sit, 90.0), ("stand_up chair", lambda: ia.stand_up(sit().joints[-1], rng), 90.0),
            ("sit_down stool 0.72", stool, 90.0), ("stand_up stool", lambda: ia.stand_up(stool().joints[-1], rng), 90.0),
            ("lie_down bed 0.55", lie, 60.0),
-           ("get_up bed", lambda: ia.get_up(lie().joints[-1], 0.55, rng, side="left", edge_offset=0.55), 60.0)]
+           ("get_up bed", lambda: ia.get_up(lie().joints[-1], 0.55, rng, toward=BED + [0.2, -1.3]), 60.0)]
     for h in (0.1, 0.75, 1.4):
         out.append((f"reach {h} m", partial(ia.reach, standing(0.0, 0.0, 0.0), np.array([0.45, -0.2, h]), "right",
                                             rng), 80.0))

@@ -67,7 +67,7 @@ def test_sit_down_rejects_an_anchor_on_the_seat_surface(start):
 
 @pytest.fixture(scope="module")
 def lain(start):
-    anchor = np.array([-1.2, 0.9, 0.65])
+    anchor = np.array([-0.8, 0.0, 0.65])  # a 1.2 m wide bed along y, its edge 0.6 m from the start
     return anchor, ia.lie_down(start, anchor, np.pi / 2, 0.55, np.random.default_rng(3))
 
 
@@ -75,6 +75,8 @@ def test_lie_down_on_the_anchor_and_horizontal(lain):
     anchor, piece = lain
     j = piece.joints
     _check_bones(j)
+    feet = j[:, list(sk.FEET)]
+    assert np.all(feet[..., 0][feet[..., 2] < 0.5] > -0.2)  # below its top, no foot is inside the bed (x < -0.2)
     f = piece.events["lying"]
     assert np.linalg.norm(j[f, 0] - anchor) < 0.1
     assert abs(j[f, sk.INDEX["head"], 2] - j[f, 0, 2]) < 0.25
@@ -85,13 +87,14 @@ def test_lie_down_on_the_anchor_and_horizontal(lain):
 
 def test_get_up_ends_standing_on_the_floor(lain):
     _, piece = lain
-    up = ia.get_up(piece.joints[-1], 0.55, np.random.default_rng(4))
+    up = ia.get_up(piece.joints[-1], 0.55, np.random.default_rng(4), toward=np.zeros(2))
     j = up.joints
     _check_bones(j)
     assert np.abs(j[0] - piece.joints[-1]).max() < 0.01
     s = up.events["stand"]
     assert j[s, 0, 2] > 0.85
     assert np.abs(j[s:, list(sk.TOES), 2] - _TOE_Z).max() < 0.03
+    assert j[-1, 0, 0] > -0.2  # it got off on the side it came from
 
 
 @pytest.mark.parametrize("height", [0.1, 0.75, 1.4])

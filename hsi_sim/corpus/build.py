@@ -44,7 +44,8 @@ PLAN_CLEARANCE = 0.3
 WALK_TRIES = 3
 TURN_BEFORE_WALK = np.deg2rad(45.0)  # larger heading changes are turned on the spot before walking
 GESTURE_CLEARANCE = 0.7  # m of free floor around the pelvis for bowing, squatting, stretching
-OFF_FLOOR = 0.05  # share of a walk's frames (away from its ends) the pelvis may spend off that map
+OFF_FLOOR = 0.05
+MAX_FAILURES = 40  # consecutive activities that could not be placed before a sequence ends early  # share of a walk's frames (away from its ends) the pelvis may spend off that map
 #: in-place actions that use a held object of these categories
 HAND_HELD = {
     "drink": ("cup", "mug", "glass", "bottle", "can"), "eat": ("bowl", "apple", "orange", "banana", "plate"),
@@ -256,7 +257,7 @@ class SequenceBuilder:
         first = self._append(down)
         self._segment(first, down, "scene_interaction", self._texts("lie_down", obj.category), "lying",
                       object=name, pelvis_goal=[float(a.pos[0]), float(a.pos[1])])
-        up = act.get_up(self.pose, surface, self.rng)
+        up = act.get_up(self.pose, surface, self.rng, toward=spot)
         first = self._append(up)
         self._segment(first, up, "scene_interaction", self._texts("get_up", obj.category), "stand", object=name)
         return True
@@ -346,7 +347,7 @@ class SequenceBuilder:
         beds = [o.name for o in self.scene.index.objects.values() if any(a.kind == "lie" for a in o.anchors)]
         movable = [o.name for o in self.scene.index.dynamic_objects if any(a.kind == "grasp" for a in o.anchors)]
         failures = 0
-        while self.frames < seconds * FPS and failures < 12:
+        while self.frames < seconds * FPS and failures < MAX_FAILURES:
             kind = self.rng.choice(["sit", "lie", "fetch", "gesture", "stroll"], p=[0.3, 0.1, 0.35, 0.15, 0.1])
             ok = False
             if kind == "sit" and seats:

@@ -23,11 +23,12 @@ takes; held poses breathe (:func:`hsi_sim.corpus.keyposes.breathe`).
   the anchor), swing the legs up while turning 90 degrees into a long sit with the hands planted
   behind, lie back with the pelvis on the anchor and the head toward ``head_yaw``; get up reverses
   it and stands up with the 113_15 rise.
-- Reach / pick up / put down (CMU 111_18): the clip's bend (its descent up to the frame where the
-  reaching hand is 0.12 m above the target, none for targets above the hanging hand) carries pelvis
-  and torso; the arm is solved by IK so index1 is on the target at the contact frame, the spine
-  leans further when the shoulder is out of reach; the character steps first when the target is
-  not in front of it. A picked object follows the hand rigidly after contact,
+- Reach / pick up / put down (CMU 111_18): the clip's bend (its descent, down to the deepest frame
+  whose hips and knees stay inside the humanoid's limits, as far as needed to bring the shoulder
+  within reach of the target; none when bending does not help) carries pelvis and torso; the
+  spine leans further when the shoulder is still out of reach; the arm is solved by IK so index1
+  is on the target at the contact frame; the character steps first when the target is not in
+  front of it. A picked object follows the hand rigidly after contact,
   ``T_obj(t) = T_hand(t) T_hand(c)^-1 T_obj(c)``; a put-down object is held upright and released
   at the place target.
 - In-place actions (:data:`ACTIONS`): clip-based ones (drink: CMU 79_38; wave, raise a hand:
@@ -71,6 +72,8 @@ SIT_ABOVE = 0.10
 STRIDE_TURN, STRIDE_LENGTH = math.radians(80.0), 0.45
 #: longest in-place action (s)
 MAX_ACTION_SECONDS = 6.0
+#: distance (m) from a lie anchor to the spot where the character sits on the edge first
+EDGE_OFFSET_RANGE = (0.25, 1.0)
 _UP = np.array([0.0, 0.0, 1.0])
 
 
@@ -112,7 +115,9 @@ def _clip(rel: str, mirror: bool = False) -> Pose:
     joints = load_clip(root / rel)
     if mirror:
         joints = joints[:, list(sk.MIRROR)] * np.array([1.0, -1.0, 1.0])
-    return Pose(*normalized_pose(joints))
+    pose = Pose(*normalized_pose(joints))
+    pose.root.flags.writeable = pose.local.flags.writeable = False  # shared by every caller
+    return pose
 
 
 def _takes(pattern: str) -> list[str]:
@@ -429,10 +434,9 @@ def _retarget_path(path: np.ndarray, a: np.ndarray, b: np.ndarray, new_a: np.nda
 
 @dataclass
 class _Seat:
-    """113_15 placed with its first seated pelvis on the anchor, facing ``yaw``, and the seated stance."""
+    """113_15 placed with its first seated pelvis on the anchor, and the seated stance."""
 
     clip: Pose
-    yaw: float
     ankles: np.ndarray  # (2, 3)
     feet: np.ndarray  # (2, 3, 3)
 
@@ -456,7 +460,7 @@ def _seat(anchor: np.ndarray, facing: float, rng: np.random.Generator) -> _Seat:
     ankles += rng.normal(0.0, 0.02, (2, 1)) * fwd + rng.normal(0.0, 0.012, (2, 1)) * left
     ankles[:, 2] = ANKLE_HEIGHT
     yaws = _yaw_of(world[0, ank_i]) + rng.normal(0.0, math.radians(3.0), 2)
-    return _Seat(clip, facing, ankles, sk.yaw_matrix(yaws))
+    return _Seat(clip, ankles, sk.yaw_matrix(yaws))
 
 
 def _hands_on_thighs(seated: Pose, ankles: np.ndarray, feet: np.ndarray, rng: np.random.Generator) -> Pose:
@@ -497,7 +501,7 @@ def _sit_track(start: Pose, anchor: np.ndarray, facing: float, rng: np.random.Ge
     rest = _hands_on_thighs(hold[0], seat.ankles, seat.feet, rng)
     arms = _ARMS_AND_COLLARS[2:]
     w = ease(np.arange(hold_n) / _frames(0.7))[:, None]
-    hold.local[:, arms] = slerp(hold.local[:, arms], np.broadcast_to(rest.local[0, arms], (hold_n, len(arms), 3, 3)), w)
+    hold.local[:, arms] = slerp(hold.local[:, arms], np.broadcast_to(rest.local[0, arms], hold.local[:, arms].shape), w)
     tracks = [approach, _Track.planted(desc[1:], seat.ankles, seat.feet, poles),
               _Track.planted(hold[1:], seat.ankles, seat.feet, poles)]
     return _Track.cat(tracks), len(approach) + n - 2
@@ -627,7 +631,7 @@ def _lying(start: Pose, anchor: np.ndarray, head_yaw: float, surface: float,
     out.local[0, J["head"]] = rotvec_deg((0, rng.uniform(12.0, 20.0), 0))
     for side, sign in (("left", 1.0), ("right", -1.0)):
         sh = ARM[side][0]
-        out.local[0, sh] = rotvec_deg((sign * -8.0, 0, 0)) @ out.local[0, sh]
+        out.local[0, sh] = rotvec_deg((sign * 8.0, 0, 0)) @ out.local[0, sh]  # arms a little away from the body
     hips = anchor + OFFSETS[[LEG[s][0] for s in SIDES]] @ out.local[0, 0].T
     down = -_forward(head_yaw)
     reach = 0.975 * (np.linalg.norm(OFFSETS[J["left_knee"]]) + np.linalg.norm(OFFSETS[J["left_ankle"]]))
@@ -646,10 +650,10 @@ def _swing(a_ank: np.ndarray, a_feet: np.ndarray, b_ank: np.ndarray, b_feet: np.
     """Ankle path (n, 2, 3) and foot rotations (n, 2, 3, 3) lifting the feet from the floor (a) onto
     the surface (b) while the pelvis follows ``pelvis`` (n, 3) (its first and last frames belong to
     a and b). Horizontally each ankle swings on an arc about the pelvis: its polar angle turns from
-    20 % of the time on, its radius (the legs extending) grows over the first 60 %; it rises to 0.1 m above the surface in the first half;
-    wherever it is less than 0.05 m outside ``edge`` (the sitting pelvis, ``out`` the horizontal unit
-    vector off the surface) it stays at least 0.08 m above the surface, easing down to the floor
-    0.05-0.17 m outside."""
+    20 % of the time on, its radius (the legs extending) grows over the first 60 %. It rises to
+    0.1 m above the surface in the first half; wherever it is less than 0.05 m outside ``edge`` (the
+    sitting pelvis; ``out`` is the horizontal unit vector off the surface) it stays at least 0.08 m
+    above the surface, easing down to the floor 0.05-0.17 m outside."""
     n = len(pelvis)
     t = np.arange(1, n + 1) / n
     hor, reach = ease((t - 0.2) / 0.8)[:, None], ease(t / 0.6)[:, None]
@@ -707,13 +711,24 @@ def _edge_side(anchor: np.ndarray, head_yaw: float, toward: np.ndarray) -> float
     return left if float((toward - anchor)[:2] @ _forward(left)[:2]) >= 0 else left + np.pi
 
 
+def _edge_offset(anchor: np.ndarray, side_yaw: float, standing: np.ndarray) -> float:
+    """Distance (m) from a lie anchor to the sitting spot on the edge for a character standing at
+    ``standing`` beside the surface: its distance along ``side_yaw`` less the 0.35 m the seated feet
+    reach out, within EDGE_OFFSET_RANGE."""
+    d = float((standing - anchor)[:2] @ _forward(side_yaw)[:2])
+    return float(np.clip(d - 0.35, *EDGE_OFFSET_RANGE))
+
+
 def lie_down(start_pose: np.ndarray, lie_anchor_pos: np.ndarray, head_yaw: float, surface_height: float,
-             rng: np.random.Generator, edge_offset: float = 0.35) -> MotionPiece:
-    """Sit on the edge ``edge_offset`` m beside the anchor (on the start's side), swing the legs up,
-    lie back with the pelvis on ``lie_anchor_pos`` and the head toward ``head_yaw``. Events: "lying"."""
+             rng: np.random.Generator, edge_offset: float | None = None) -> MotionPiece:
+    """Sit on the edge ``edge_offset`` m beside the anchor on the start's side (None: from where the
+    start stands, see :func:`_edge_offset`), swing the legs up, lie back with the pelvis on
+    ``lie_anchor_pos`` and the head toward ``head_yaw``. Events: "lying"."""
     start = fit_pose(start_pose)
     anchor = np.asarray(lie_anchor_pos, dtype=np.float64)
     side = _edge_side(anchor, head_yaw, start.root[0])
+    if edge_offset is None:
+        edge_offset = _edge_offset(anchor, side, start.root[0])
     seat = anchor + edge_offset * _forward(side)
     seat[2] = surface_height + SIT_ABOVE
     sit, _ = _sit_track(start, seat, side, rng, rng.uniform(0.3, 0.6))
@@ -724,18 +739,25 @@ def lie_down(start_pose: np.ndarray, lie_anchor_pos: np.ndarray, head_yaw: float
     return MotionPiece(pose.joints(), "lie_down", {"lying": len(sit) + lying}, source="cmu/113_15+procedural")
 
 
-def get_up(lying_pose: np.ndarray, surface_height: float, rng: np.random.Generator, side: str = "right",
-           edge_offset: float = 0.35) -> MotionPiece:
-    """From lying on the back: sit up into a long sit, swing the legs off on the body's ``side``, sit
-    on the edge and stand up (113_15 rise). Events: "stand"."""
+def get_up(lying_pose: np.ndarray, surface_height: float, rng: np.random.Generator,
+           toward: np.ndarray | None = None, edge_offset: float | None = None) -> MotionPiece:
+    """From lying on the back: sit up into a long sit, swing the legs off the side facing ``toward``
+    (a floor point (2,) or (3,), e.g. where the character stood before lying down; None: the body's
+    right), sit on the edge ``edge_offset`` m from the pelvis (None: from ``toward`` as in
+    :func:`lie_down`, else 0.35 m) and stand up (113_15 rise). Events: "stand"."""
     lying = fit_pose(lying_pose)
     j = lying.joints()[0]
     spine = j[J["neck"]] - j[0]
     head_yaw = math.atan2(spine[1], spine[0])
-    body_left = lying.local[0, 0][:, 1]
-    sign = 1.0 if side == "left" else -1.0
-    edge_yaw = math.atan2(sign * body_left[1], sign * body_left[0])
     anchor = lying.root[0]
+    body_right = -lying.local[0, 0][:, 1]
+    if toward is None:
+        edge_yaw = math.atan2(body_right[1], body_right[0])
+    else:
+        toward = np.array([toward[0], toward[1], 0.0])
+        edge_yaw = _edge_side(anchor, head_yaw, toward)
+    if edge_offset is None:
+        edge_offset = 0.35 if toward is None else _edge_offset(anchor, edge_yaw, toward)
     seat_pos = anchor + edge_offset * _forward(edge_yaw)
     seat_pos[2] = surface_height + SIT_ABOVE
     seat = _seat(seat_pos, edge_yaw, rng)
@@ -765,7 +787,8 @@ def get_up(lying_pose: np.ndarray, surface_height: float, rng: np.random.Generat
     a_feet = np.concatenate([seat.feet[None], a_feet])[::-1][1:]
     w = ease((np.arange(1, n_a + 1) - (n_a - _frames(0.3))) / _frames(0.3))[:, None, None]
     knees = _pelvis_knee_poles(seated_pose)
-    off = _feet_follow_shins(_Track(seated_pose, a_ank, a_feet, normalize(knees + (_foot_pole(seat.feet) - knees) * w)))
+    knees = normalize(knees + (_foot_pole(seat.feet) - knees) * w)
+    off = _feet_follow_shins(_Track(seated_pose, a_ank, a_feet, knees))
     first = _Track.cat([_Track.planted(lying, lie_ank, lie_feet, lie_poles), sit_up, off])
     solved = first.solve()
     stand, stand_at = _stand_track(solved[-1], rng, rng.uniform(0.3, 0.6))
@@ -856,7 +879,8 @@ def _reach(start: Pose, target: np.ndarray, side: str, rng: np.random.Generator,
     yaw0 = float(sk.heading(start.joints()[0]))
     local = sk.yaw_matrix(-yaw0) @ (target - c0)
     steps = None
-    if 0.2 <= local[0] <= (0.75 if target[2] < 1.0 else 0.55) and abs(local[1] - sign * REACH_SIDE) <= 0.35:
+    far = 0.75 if target[2] < 1.0 else 0.55
+    if 0.2 <= local[0] <= far and abs(local[1] - sign * REACH_SIDE) <= 0.35:
         c1, yaw1, ankles1, feet1, standing, poles = c0, yaw0, ankles0, feet0, start[:1].copy(), poles0
     else:
         d = target - c0
@@ -870,12 +894,11 @@ def _reach(start: Pose, target: np.ndarray, side: str, rng: np.random.Generator,
         steps = _step_track(start, standing, ankles1, feet1, rng)
         poles = steps.poles[-1]
     d0, bottom = _bend_phases()
-    cj = _on_floor(_clip(PICK_CLIP), d0).joints()
-    yaw_c = float(sk.heading(cj[d0]))
-    feet_c = cj[d0, list(sk.ANKLES)].mean(axis=0)
-    clip = _reframe(_on_floor(_clip(PICK_CLIP), d0)[d0: bottom + 1], feet_c, yaw_c, c1, yaw1)
+    bend = _on_floor(_clip(PICK_CLIP), d0)[d0: bottom + 1]
+    cj = bend[0].joints()[0]
+    clip = _reframe(bend, cj[list(sk.ANKLES)].mean(axis=0), float(sk.heading(cj)), c1, yaw1)
     shoulders = clip.joints()[:, sh]
-    shoulders += standing.joints()[0, sh] - shoulders[0]  # the bend's shoulder path from the start's shoulder
+    shoulders += standing.joints()[0, sh] - shoulders[0]  # the bend's shoulder path from the start's
     arm = BEND_REACH * (np.linalg.norm(OFFSETS[el]) + np.linalg.norm(OFFSETS[wr]) + np.linalg.norm(OFFSETS[ix]))
     dist = np.linalg.norm(shoulders - target, axis=1)
     near = np.flatnonzero(dist <= arm)
@@ -895,7 +918,8 @@ def _reach(start: Pose, target: np.ndarray, side: str, rng: np.random.Generator,
     w = ease(np.arange(n) / max(n - 1, 1))
     eye = np.broadcast_to(np.eye(3), (n, 3, 3))
     for i, b in enumerate(spine):
-        body.local[:, b] = body.local[:, b] @ slerp(eye, np.broadcast_to(contact.local[0, b].T @ lean[i], (n, 3, 3)), w)
+        delta = np.broadcast_to(contact.local[0, b].T @ lean[i], (n, 3, 3))
+        body.local[:, b] = body.local[:, b] @ slerp(eye, delta, w)
     arm_goal = body[-1]
     pole = _elbow_pole(side, yaw1, float(target[2]), float(arm_goal.joints()[0, sh, 2]))
     solve_arm(arm_goal, side, target[None], pole[None], hand=rot[None])
@@ -1050,8 +1074,8 @@ def _finish(pose: Pose, motion_type: str, source: str, held: HeldObject | None,
     pose = breathe(pose, rng, env)
     if held is None:
         return MotionPiece(pose.joints(), motion_type, source=source)
-    return MotionPiece(pose.joints(), motion_type, object_name=held.name,
-                       object_pose=_follow(pose, held.hand, np.asarray(held.pose, dtype=np.float64), 0), source=source)
+    follow = _follow(pose, held.hand, np.asarray(held.pose, dtype=np.float64), 0)
+    return MotionPiece(pose.joints(), motion_type, object_name=held.name, object_pose=follow, source=source)
 
 
 Script = Callable[[np.random.Generator], list[tuple[str, float, float]]]
@@ -1133,14 +1157,17 @@ _SCRIPTS: dict[str, tuple[Script, str | None]] = {
     "eat": (_repeat([("bowl", 0.9, 0.3)], [("spoon_to_mouth", 0.6, 0.4), ("bowl", 0.6, 0.2)], 1, 2), "right"),
     "read_book": (_scripted(("book", 1.0, 1.2), ("page_turn", 0.5, 0.2), ("book", 0.5, 0.8)), "right"),
     "phone_call": (_scripted(("phone_at_ear", 1.0, 2.2)), "right"),
-    "play_gamepad": (_repeat([("gamepad", 0.9, 0.3)], [("gamepad_press", 0.2, 0.1), ("gamepad", 0.2, 0.2)], 3, 5), "right"),
+    "play_gamepad": (_repeat([("gamepad", 0.9, 0.3)],
+                             [("gamepad_press", 0.2, 0.1), ("gamepad", 0.2, 0.2)], 3, 5), "right"),
     "type_laptop": (_repeat([("type", 1.0, 0.2)], [("type_other", 0.2, 0.0), ("type", 0.2, 0.0)], 4, 6), None),
-    "use_remote": (_repeat([("remote", 0.8, 0.4)], [("remote_press", 0.25, 0.2), ("remote", 0.25, 0.3)], 1, 3), "right"),
+    "use_remote": (_repeat([("remote", 0.8, 0.4)],
+                           [("remote_press", 0.25, 0.2), ("remote", 0.25, 0.3)], 1, 3), "right"),
     "wipe": (_repeat([("wipe", 1.0, 0.1)], [("wipe_stroke", 0.4, 0.0), ("wipe", 0.4, 0.0)], 2, 4), "right"),
     "pour": (_scripted(("pour_hold", 0.9, 0.3), ("pour_tilt", 0.8, 1.0), ("pour_hold", 0.7, 0.3)), "right"),
     "point": (_scripted(("point", 0.7, 1.3)), None),
     "stretch": (_one_of(_scripted(("stretch_up", 1.2, 1.0)),
-                        _scripted(("stretch_up", 1.2, 0.5), ("stretch_side", 0.8, 0.5), ("stretch_up", 0.7, 0.2))), None),
+                        _scripted(("stretch_up", 1.2, 0.5), ("stretch_side", 0.8, 0.5), ("stretch_up", 0.7, 0.2))),
+                None),
     "look_around": (_one_of(_scripted(("look_left", 0.8, 0.7), ("look_right", 1.2, 0.7)),
                             _scripted(("look_right", 0.8, 0.7), ("look_left", 1.2, 0.7))), None),
     "squat": (_scripted(("squat", 1.2, 1.0)), None),

@@ -29,13 +29,13 @@ from typing import Sequence
 import numpy as np
 
 from hsi_sim import skeleton as sk
+from hsi_sim.corpus.clip import FPS
 from hsi_sim.humanoid.kinematics import forward_kinematics
 from hsi_sim.humanoid.model import Humanoid
 from hsi_sim.humanoid.retarget import Retargeter
 from hsi_sim.humanoid.shape import BodyShape
 from hsi_sim.rotations import exp_map, matrix_to_quat, normalize, quat_to_matrix
 
-FPS = 30.0
 SHAPE = BodyShape.default()
 OFFSETS = SHAPE.offsets
 J = sk.INDEX
@@ -119,12 +119,8 @@ def ease(s: np.ndarray) -> np.ndarray:
     return s * s * s * (10.0 + s * (-15.0 + 6.0 * s))
 
 
-def rot_x(a: float) -> np.ndarray:
-    c, s = np.cos(a), np.sin(a)
-    return np.array([[1.0, 0, 0], [0, c, -s], [0, s, c]])
-
-
 def rot_y(a: float) -> np.ndarray:
+    """Rotation (3, 3) about +y by ``a`` radians."""
     c, s = np.cos(a), np.sin(a)
     return np.array([[c, 0, s], [0, 1.0, 0], [-s, 0, c]])
 
@@ -174,12 +170,12 @@ def resample(pose: Pose, n: int) -> Pose:
     return Pose(root, quat_to_matrix(qi / np.linalg.norm(qi, axis=-1, keepdims=True)))
 
 
-def transition(a: Pose, b: Pose, frames: int, overlap: bool = True) -> Pose:
+def transition(a: Pose, b: Pose, frames: int) -> Pose:
     """``frames`` frames (the first after ``a``, the last equal to ``b``) from one-frame poses ``a``
-    to ``b``; with ``overlap`` joint j starts DELAY[j] frames late (delays shrink for transitions
-    under 0.8 s) and every joint arrives at the last frame."""
+    to ``b``; overlapping action: joint j starts DELAY[j] frames late (delays shrink for
+    transitions under 0.8 s) and every joint arrives at the last frame."""
     frames = max(int(frames), 1)
-    delay = DELAY * min(1.0, frames / (0.8 * FPS)) if overlap else np.zeros(NB)
+    delay = DELAY * min(1.0, frames / (0.8 * FPS))
     f = np.arange(1, frames + 1)[:, None]
     span = max(frames - delay.max(), 1.0)
     w = ease((f - delay[None]) / span)
@@ -276,13 +272,13 @@ def solve_leg(pose: Pose, side: str, ankle: np.ndarray, foot: np.ndarray, pole: 
 
 
 def solve_arm(pose: Pose, side: str, index: np.ndarray, pole: np.ndarray, hand: np.ndarray | None = None,
-              wrist: np.ndarray | None = None, iterations: int = 3) -> None:
+              wrist: np.ndarray | None = None) -> None:
     """Put the ``side`` index1 joint at ``index`` (N, 3), elbow toward ``pole`` (N, 3); edits
     ``pose.local`` in place (shoulder, elbow, wrist).
 
     The hand's world rotation is ``hand`` (N, 3, 3) if given (then the finger is exact), else the
-    forearm's rotation times the local ``wrist`` rotation (default identity), found by a few
-    fixed-point rounds (wrist target = index target - R_hand o_index)."""
+    forearm's rotation times the local ``wrist`` rotation (default identity), found by three
+    fixed-point rounds (wrist target = index target - R_hand o_index), within a few mm."""
     sh, el, wr, ix = ARM[side]
     world, joints = pose.fk()
     parent = world[:, sk.PARENTS[sh]]
@@ -290,7 +286,7 @@ def solve_arm(pose: Pose, side: str, index: np.ndarray, pole: np.ndarray, hand: 
     n = len(pose)
     wrist = np.broadcast_to(np.eye(3) if wrist is None else wrist, (n, 3, 3))
     rot_hand = hand if hand is not None else world[:, el] @ wrist
-    for _ in range(1 if hand is not None else iterations):
+    for _ in range(1 if hand is not None else 3):
         target = index - rot_hand @ OFFSETS[ix]
         r1, r2 = two_bone(base, OFFSETS[el], OFFSETS[wr], target, pole, ELBOW_REST_POLE)
         if hand is None:
@@ -361,16 +357,19 @@ def body_frame(pose: Pose) -> tuple[np.ndarray, np.ndarray]:
     return origin, sk.yaw_matrix(sk.heading(j))
 
 
-def key_pose(neutral: Pose, key: KeyPose, rng: np.random.Generator | None = None, jitter_deg: float = 2.0,
-             jitter_m: float = 0.012) -> Pose:
+#: natural variation of key poses: normal jitter of each offset component (deg) and hand goal (m)
+JITTER_DEG, JITTER_M = 2.0, 0.012
+
+
+def key_pose(neutral: Pose, key: KeyPose, rng: np.random.Generator | None = None) -> Pose:
     """A one-frame pose: ``key`` applied to the one-frame ``neutral`` pose, with normal jitter of
-    ``jitter_deg`` on each offset component and ``jitter_m`` on each hand goal when ``rng`` is given."""
+    JITTER_DEG on each offset component and JITTER_M on each hand goal when ``rng`` is given."""
     out = neutral[:1].copy()
     origin, yaw = body_frame(neutral)
     for name, rv in key.offsets.items():
         v = np.asarray(rv, dtype=np.float64)
         if rng is not None:
-            v = v + rng.normal(0.0, jitter_deg, 3)
+            v = v + rng.normal(0.0, JITTER_DEG, 3)
         rot = rotvec_deg(v)
         if name == "pelvis":  # the root's parent frame is the world: turn about the body frame's axes
             rot = yaw @ rot @ yaw.T
@@ -380,7 +379,7 @@ def key_pose(neutral: Pose, key: KeyPose, rng: np.random.Generator | None = None
         world, joints = out.fk()
         at = np.asarray(goal.at, dtype=np.float64)
         if rng is not None:
-            at = at + rng.normal(0.0, jitter_m, 3)
+            at = at + rng.normal(0.0, JITTER_M, 3)
         if goal.frame == "body":
             target = origin + yaw @ at
         else:
@@ -392,6 +391,7 @@ def key_pose(neutral: Pose, key: KeyPose, rng: np.random.Generator | None = None
 
 # Library: left/right as written; KeyPose.mirrored() swaps sides. Offsets rotate about the parent's
 # axes (x forward, y left, z up when upright): +y pitches forward, +z turns left, +x rolls right-down.
+# A wrist rotation is about the hand's rest axes: +y turns the thumb toward the palm (pronation).
 _HEAD_DOWN = {"neck": (0.0, 10.0, 0.0), "head": (0.0, 14.0, 0.0)}
 _R_POLE = (-0.25, -0.55, -0.8)  # right elbow down, out and a little back
 _L_POLE = (-0.25, 0.55, -0.8)
@@ -418,12 +418,12 @@ KEYS: dict[str, KeyPose] = {
     "gamepad_press": KeyPose(_HEAD_DOWN | {"neck": (0, 14, 0), "head": (0, 16, 0)},
                              {"left": HandGoal((0.30, 0.07, 1.01), _L_POLE),
                               "right": HandGoal((0.28, -0.065, 0.985), _R_POLE)}),
-    "type": KeyPose({"spine1": (0, 10, 0), "spine2": (0, 8, 0), "spine3": (0, 6, 0)} | _HEAD_DOWN,
-                    {"left": HandGoal((0.34, 0.12, 0.84), _L_POLE),
-                     "right": HandGoal((0.34, -0.12, 0.83), _R_POLE)}, pelvis=(-0.02, 0.0, 0.0)),
-    "type_other": KeyPose({"spine1": (0, 10, 0), "spine2": (0, 8, 0), "spine3": (0, 6, 0)} | _HEAD_DOWN,
-                          {"left": HandGoal((0.35, 0.11, 0.83), _L_POLE),
-                           "right": HandGoal((0.33, -0.13, 0.85), _R_POLE)}, pelvis=(-0.02, 0.0, 0.0)),
+    "type": KeyPose({"spine1": (0, 6, 0), "spine2": (0, 5, 0), "spine3": (0, 4, 0)} | _HEAD_DOWN,
+                    {"left": HandGoal((0.34, 0.12, 0.93), _L_POLE),
+                     "right": HandGoal((0.34, -0.12, 0.92), _R_POLE)}),
+    "type_other": KeyPose({"spine1": (0, 6, 0), "spine2": (0, 5, 0), "spine3": (0, 4, 0)} | _HEAD_DOWN,
+                          {"left": HandGoal((0.35, 0.11, 0.92), _L_POLE),
+                           "right": HandGoal((0.33, -0.13, 0.94), _R_POLE)}),
     "remote": KeyPose({"head": (0, -3, 0)},
                       {"right": HandGoal((0.38, -0.17, 1.08), _R_POLE)}),
     "remote_press": KeyPose({"head": (0, -3, 0)},
@@ -439,7 +439,7 @@ KEYS: dict[str, KeyPose] = {
                           "right": HandGoal((0.36, -0.12, 1.06), _R_POLE)}),
     "pour_tilt": KeyPose({"neck": (0, 8, 0), "head": (0, 10, 0), "spine3": (0, 0, 5)},
                          {"left": HandGoal((0.34, 0.08, 0.98), _L_POLE),
-                          "right": HandGoal((0.36, -0.06, 1.10), (-0.1, -0.8, -0.5))}),
+                          "right": HandGoal((0.36, -0.07, 1.10), (-0.1, -0.8, -0.5), (0.0, 65.0, 0.0))}),
     "point": KeyPose({"spine3": (0, 0, -4)},
                      {"right": HandGoal((0.62, -0.30, 1.42), (-0.2, -0.3, -1.0))}),
     "stretch_up": KeyPose({"spine1": (0, -4, 0), "spine2": (0, -4, 0), "spine3": (0, -5, 0), "head": (0, -12, 0)},

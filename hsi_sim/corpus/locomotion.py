@@ -111,6 +111,7 @@ WARP_RANGE = (0.65, 1.3)  # playback rate
 PATH_TAU, PATH_STEP = 0.7, 0.01  # s, m per frame: pull toward the path
 YAW_TAU, YAW_STEP = 0.8, np.deg2rad(1.0)  # s, rad per frame: turn toward the path direction
 ALIGN = 0.5  # m^2, weight of the facing when placing the character on its path
+CHORD = 0.5  # m, half-chord of the path direction (desired facing, heading correction)
 
 # -- the stop
 SLOW_DISTANCE, SLOW_FACTOR = 1.5, 0.7  # m before the goal, fraction of the speed at it
@@ -454,8 +455,10 @@ class _Route:
         s = np.clip(s, 0.0, self.length)
         return np.stack([np.interp(s, self.s, self.pts[:, 0]), np.interp(s, self.s, self.pts[:, 1])], axis=-1)
 
-    def direction(self, s: np.ndarray, chord: float = 0.5) -> np.ndarray:
-        """Unit direction (..., 2) of the chord from s - chord to s + chord (rounds corners)."""
+    def direction(self, s: np.ndarray, chord: float | None = None) -> np.ndarray:
+        """Unit direction (..., 2) of the chord from s - chord to s + chord (default ``CHORD``; rounds
+        corners)."""
+        chord = CHORD if chord is None else chord
         return normalize(self.point(np.asarray(s) + chord) - self.point(np.asarray(s) - chord))
 
     def project(self, xy: np.ndarray, s: float, yaw: float | None = None) -> float:
