@@ -76,6 +76,16 @@ def hand_transform(joints: np.ndarray, hand: str) -> np.ndarray:
     return t
 
 
+def blend_onto(last: np.ndarray, joints: np.ndarray) -> np.ndarray:
+    """``joints`` (N, 28, 3) with the offset from their first frame to ``last`` (28, 3) added and
+    faded out over BLEND_S seconds (raised cosine), so they continue ``last`` without a jump."""
+    out = np.array(joints, dtype=np.float64)
+    n = min(len(out), int(BLEND_S * FPS))
+    w = 0.5 * (1.0 + np.cos(np.linspace(0.0, np.pi, n)))
+    out[:n] += w[:, None, None] * (last - out[0])
+    return out
+
+
 def _pose_to_matrix(pose7: np.ndarray) -> np.ndarray:
     m = np.eye(4)
     m[:3, :3] = quat_to_matrix(pose7[3:])
@@ -132,11 +142,7 @@ class SequenceBuilder:
     def _append(self, piece: MotionPiece) -> int:
         """Blend ``piece`` onto the current pose and append it (its first frame replaces none:
         frame 0 of the piece follows the last frame); returns the frame index of its frame 0."""
-        joints = piece.joints.copy()
-        n = min(len(joints), int(BLEND_S * FPS))
-        offset = self.pose - joints[0]
-        w = 0.5 * (1.0 + np.cos(np.linspace(0.0, np.pi, n)))
-        joints[:n] += w[:, None, None] * offset
+        joints = blend_onto(self.pose, piece.joints)
         first = self.frames
         self.pieces.append(joints)
         if self.held is not None:  # the held object rides the hand
@@ -184,7 +190,8 @@ class SequenceBuilder:
         else:
             return False
         if abs(turn) >= TURN_BEFORE_WALK:  # face the way first: a pivot on the spot
-            piece = MotionPiece(np.concatenate([self._pivot(turn), piece.joints]), piece.motion_type,
+            pivot = self._pivot(turn)
+            piece = MotionPiece(np.concatenate([pivot, blend_onto(pivot[-1], piece.joints)]), piece.motion_type,
                                 {k: v + self._last_pivot for k, v in piece.events.items()}, source=piece.source)
         first = self._append(piece)
         if self.held is not None:
