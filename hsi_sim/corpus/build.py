@@ -189,10 +189,10 @@ class SequenceBuilder:
                 break
         else:
             return False
-        if abs(turn) >= TURN_BEFORE_WALK:  # face the way first: a pivot on the spot
-            pivot = self._pivot(turn)
-            piece = MotionPiece(np.concatenate([pivot, blend_onto(pivot[-1], piece.joints)]), piece.motion_type,
-                                {k: v + self._last_pivot for k, v in piece.events.items()}, source=piece.source)
+        if abs(turn) >= TURN_BEFORE_WALK:  # face the way first: a pivot on the spot, its own stage
+            pivot = MotionPiece(self._pivot(turn), "turn", {"turned": self._last_pivot - 1}, source="procedural")
+            first = self._append(pivot)
+            self._segment(first, pivot, "locomotion", self._texts("turn"), "turned")
         first = self._append(piece)
         if self.held is not None:
             texts = self._texts("carry", self.scene.object(self.held.name).category, category)
@@ -313,6 +313,38 @@ class SequenceBuilder:
                       f"release_{hand}", object=name, hand_goal=[float(v) for v in target], **extra)
         return True
 
+    def touch(self, name: str) -> bool:
+        """Walk up to a piece of furniture and put a hand on its top (a reach without a grasp)."""
+        obj = self.scene.object(name)
+        top = np.array([*(0.5 * (obj.aabb[0, :2] + obj.aabb[1, :2])), obj.aabb[1, 2]])
+        places = [a for a in obj.anchors if a.kind == "place"]
+        target = places[self.rng.integers(len(places))].pos.copy() if places else top
+        if not 0.3 <= target[2] <= 1.5:
+            return False
+        spot = self._approach(target, 0.45, 0.7)
+        if spot is None or not self.walk_to(spot, obj.category):
+            return False
+        hand = "right" if self.rng.random() < 0.6 else "left"
+        target[2] += 0.01
+        piece = act.reach(self.pose, target, hand, self.rng)
+        before = self.frames
+        first = self._append(piece)
+        contact = piece.events.get(f"contact_{hand}")
+        extra = {f"{hand}_hand": before + contact} if contact is not None else {}
+        self._segment(first, piece, "reach", self._texts("reach", obj.category), f"contact_{hand}", object=name,
+                      hand_goal=[float(v) for v in target], **extra)
+        return True
+
+    def idle(self) -> bool:
+        """Stand for 1.5-4 s (breathing, a slow head drift)."""
+        from hsi_sim.corpus.keyposes import breathe, fit_pose
+
+        n = int(self.rng.uniform(1.5, 4.0) * FPS)
+        piece = MotionPiece(breathe(fit_pose(self.pose).repeat(n), self.rng).joints(), "idle", source="procedural")
+        first = self._append(piece)
+        self._segment(first, piece, "hand_held", self._texts("idle"), None, need_scene=False)
+        return True
+
     def gesture(self) -> bool:
         """An in-place action without an object, where there is room for it: the pelvis on the
         GESTURE_CLEARANCE map (walking to a spot of it first when needed)."""
@@ -353,9 +385,11 @@ class SequenceBuilder:
         seats = [o.name for o in self.scene.index.objects.values() if any(a.kind == "sit" for a in o.anchors)]
         beds = [o.name for o in self.scene.index.objects.values() if any(a.kind == "lie" for a in o.anchors)]
         movable = [o.name for o in self.scene.index.dynamic_objects if any(a.kind == "grasp" for a in o.anchors)]
+        furniture = [o.name for o in self.scene.index.objects.values() if not o.dynamic]
         failures = 0
         while self.frames < seconds * FPS and failures < MAX_FAILURES:
-            kind = self.rng.choice(["sit", "lie", "fetch", "gesture", "stroll"], p=[0.3, 0.1, 0.35, 0.15, 0.1])
+            kind = self.rng.choice(["sit", "lie", "fetch", "touch", "gesture", "idle", "stroll"],
+                                   p=[0.28, 0.1, 0.3, 0.08, 0.14, 0.02, 0.08])
             ok = False
             if kind == "sit" and seats:
                 ok = self.sit(self.rng.choice(seats))
@@ -363,6 +397,10 @@ class SequenceBuilder:
                 ok = self.lie(self.rng.choice(beds))
             elif kind == "fetch" and movable:
                 ok = self.fetch(self.rng.choice(movable))
+            elif kind == "touch" and furniture:
+                ok = self.touch(self.rng.choice(furniture))
+            elif kind == "idle":
+                ok = self.idle()
             elif kind == "gesture":
                 ok = self.gesture()
             elif kind == "stroll":

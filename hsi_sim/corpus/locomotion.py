@@ -19,9 +19,9 @@ body). Per clip frame i, 30 fps, metres, radians:
   sits at about 0.09 m, the toe at 0.03 m) and horizontal speed under ``CONTACT_SPEED`` (0.3 m/s),
   one-frame gaps and blips removed.
 - Frames that may be jumped to (``valid``): 30 future frames, no spin on the spot (yaw rate over
-  ``MAX_TURN_RATE``) within them, root faster than ``MIN_JUMP_SPEED``, and not the acceleration of
-  a standing start. Clips that begin standing (both feet down, pelvis under 0.1 m/s) give the idle
-  starts and the standing pose of the stop.
+  ``MAX_TURN_RATE``) within them, root faster than ``MIN_JUMP_SPEED``, not the acceleration of a
+  standing start, not the clip's first ``EDGE_FRAMES``. Clips that begin standing (both feet
+  down, pelvis under 0.1 m/s) give the idle starts and the standing pose of the stop.
 
 Synthesis (:func:`synthesize_walk`):
 
@@ -76,7 +76,7 @@ from hsi_sim.paths import cache_dir, mocap_root
 from hsi_sim.rotations import continuous_quats, matrix_to_quat, normalize, quat_to_matrix
 
 #: bump when the database arrays change meaning (invalidates caches)
-VERSION = 5
+VERSION = 6
 _KINDS = ("walk", "walk-turn-left", "walk-turn-right")
 MIRRORED = " (mirrored)"
 
@@ -99,6 +99,7 @@ CONTACT_SPEED = 0.3
 #: than MAX_TURN_RATE (rad/s) within 30 frames: spins on the spot overshoot a planned turn
 MIN_JUMP_SPEED, START_UP = 0.5, 0.8
 MAX_TURN_RATE = np.deg2rad(120.0)
+EDGE_FRAMES = 10  # a clip's first frames are not jumped to either (smoothing and differences at its edge)
 
 # -- matching and playback
 SEARCH_EVERY = 10  # frames between queries
@@ -108,7 +109,7 @@ HALFLIFE = 0.15  # s, inertialization
 START_FRAMES = 24  # frames of the standing start before the first query
 SPEED_RANGE = (0.6, 1.6)  # m/s, allowed requests
 WARP_RANGE = (0.65, 1.3)  # playback rate
-PATH_TAU, PATH_STEP = 0.7, 0.01  # s, m per frame: pull toward the path
+PATH_TAU, PATH_STEP = 0.4, 0.02  # s, m per frame: pull toward the path
 YAW_TAU, YAW_STEP = 0.8, np.deg2rad(1.0)  # s, rad per frame: turn toward the path direction
 ALIGN = 0.5  # m^2, weight of the facing when placing the character on its path
 CHORD = 0.5  # m, half-chord of the path direction (desired facing, heading correction)
@@ -355,7 +356,7 @@ class LocomotionDatabase:
             spin = ndimage.maximum_filter1d((np.abs(root_vel[:, 2]) > MAX_TURN_RATE).astype(np.uint8), FUTURE[-1] + 1,
                                             origin=-(FUTURE[-1] // 2), mode="constant") > 0  # a spin within 30 frames
             playable = (np.arange(n) + FUTURE[-1] < n) & ~spin
-            valid = playable & (speed >= MIN_JUMP_SPEED)
+            valid = playable & (speed >= MIN_JUMP_SPEED) & (np.arange(n) >= EDGE_FRAMES)
             if contacts[0].all() and np.linalg.norm(world_vel[0, sk.PELVIS, :2]) < 0.1:
                 idle.append(starts[-1])
                 valid[: int(np.argmax(speed >= START_UP * np.median(speed)))] = False  # the start belongs to the start
