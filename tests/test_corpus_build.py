@@ -48,3 +48,37 @@ def test_build_is_deterministic_and_resumable(tmp_path):
     again = build_corpus(tmp_path / "a", "eval", hours=0.01, seed=5, generated=0, progress=False)  # resumes: nothing new
     assert shards[0].stat().st_mtime_ns == mtime and len(again.sequences) == len(a.sequences)
     assert Corpus.load(tmp_path / "a").segments == a.segments
+
+
+def test_held_objects_follow_the_hand_and_rest_after_release():
+    from hsi_sim.corpus.build import build_one
+    from hsi_sim.rotations import quat_to_matrix
+    from hsi_sim.scene import load_scene
+
+    corpus = build_one(0, "kitchen_01", seed=2, split="train", seconds=(60.0, 61.0))
+    seq = corpus.sequences[0]
+    scene = load_scene(seq.scene)
+    grasps = [s for s in corpus.segments if s.stage == "reach" and s.object in seq.object_names]
+    assert grasps, "the sequence picks something up"
+    checked = 0
+    for g in grasps:
+        hand = "left" if g.left_hand is not None else "right"
+        start = g.left_hand if hand == "left" else g.right_hand
+        assert g.start <= start < g.end  # contact frame inside its segment
+        rel = next((s for s in corpus.segments if s.stage == "release" and s.object == g.object and s.start >= g.end), None)
+        if rel is None:
+            continue
+        stop = rel.left_hand if hand == "left" else rel.right_hand
+        assert rel.start <= stop < rel.end
+        k = seq.object_names.index(g.object)
+        site = scene.object(g.object).anchor("grasp").site_id
+        local = scene.model.site_pos[site]
+        pose = seq.object_pose[start: stop + 1, k].astype(float)
+        point = np.einsum("tij,j->ti", quat_to_matrix(pose[:, 3:]), local) + pose[:, :3]
+        finger = seq.joints[start: stop + 1, 24 if hand == "left" else 26]
+        assert np.linalg.norm(finger - point, axis=1).max() < 0.03  # held: the grasp point stays at the finger
+        after = seq.object_pose[rel.end - 1:, k]
+        assert np.abs(after - after[0]).max() < 1e-5  # released: it rests where it was put
+        assert after[0, 2] > 0.3  # on a support surface, not on the floor
+        checked += 1
+    assert checked >= 1

@@ -61,3 +61,14 @@ def test_texts_have_paraphrases_and_held_out_forms():
     assert len(set(texts)) == 3 and all("cup" in t or "mug" in t for t in texts)
     with pytest.raises(ValueError, match="no texts for motion type 'fly'"):
         phrasings("fly")
+
+
+def test_older_format_is_refused_with_the_fix(tmp_path):
+    import json
+
+    folder = _corpus().save(tmp_path / "c")
+    index = json.loads((folder / "index.json").read_text())
+    index["format_version"] = 0
+    (folder / "index.json").write_text(json.dumps(index))
+    with pytest.raises(ValueError, match="format 0.*rebuild it with hsi-sim corpus build"):
+        Corpus.load(folder)

@@ -455,6 +455,7 @@ def build_one(index: int, scene: str, seed: int, split: str, seconds: tuple[floa
     builder = SequenceBuilder(load_scene(scene), db, rng, text_split="train" if split == "train" else "all")
     seq, segs = builder.build(float(rng.uniform(*seconds)))
     seq.name = f"{Path(scene).stem}_{index:05d}"
+    seq.scene = scene  # the reference it was loaded by: a library name, or a generated room's path
     seq.source = f"hsi-sim corpus build, seed {seed}, sequence {index}"
     return Corpus([seq], segs, {})
 

@@ -142,7 +142,8 @@ class Corpus:
             raise FileNotFoundError(f"{folder} is not a corpus (needs index.json and arrays.npz); build one with hsi-sim corpus build")
         index = json.loads(index_path.read_text())
         if index.get("format_version") != FORMAT_VERSION:
-            raise ValueError(f"corpus {folder} has format {index.get('format_version')}, this version reads {FORMAT_VERSION}")
+            raise ValueError(f"corpus {folder} has format {index.get('format_version')}, this version reads {FORMAT_VERSION}; "
+                             "rebuild it with hsi-sim corpus build")
         with np.load(arrays_path, allow_pickle=False) as a:
             joints, offsets = a["joints"], a["offsets"]
             obj, counts = a["object_pose"], a["object_counts"]
