@@ -61,7 +61,8 @@ from torch.utils.data import Dataset
 from hsi_sim import skeleton as sk
 from hsi_sim.conditions.voxels import (HAND_HELD, LOCOMOTION, LOCOMOTION_LOOKAHEAD, DynamicStamp, LocalGridSpec,
                                        LocalVoxelizer, as_channels)
-from hsi_sim.corpus.format import STAGES, Corpus, Segment
+from hsi_sim.corpus.format import FPS, STAGES, Corpus, Segment
+from hsi_sim.scene.loader import load_scene
 from hsi_sim.scene.occupancy import OccupancyGrid
 
 STATS_FILE = "stats.json"
@@ -118,6 +119,8 @@ def window_index(corpus: Corpus, spec: WindowSpec = WindowSpec()) -> np.ndarray:
     A window of segment ``seg`` has its first generated frame g = start + history * step in
     ``seg.start <= g < seg.end`` (g on the segment's ``stride`` grid) and all its frames
     ``start .. start + span - 1`` inside the sequence."""
+    if spec.source_fps != FPS:
+        raise ValueError(f"corpora are {FPS:g} fps, the window spec reads {spec.source_fps:g} fps")
     rows = []
     for k, seg in enumerate(corpus.segments):
         n = corpus.sequences[seg.sequence].frames
@@ -128,7 +131,8 @@ def window_index(corpus: Corpus, spec: WindowSpec = WindowSpec()) -> np.ndarray:
     return np.concatenate(rows).astype(np.int64) if rows else np.zeros((0, 3), np.int64)
 
 
-def canonical_window(joints: np.ndarray, start: int, spec: WindowSpec = WindowSpec()) -> tuple[np.ndarray, np.ndarray, float]:
+def canonical_window(joints: np.ndarray, start: int,
+                     spec: WindowSpec = WindowSpec()) -> tuple[np.ndarray, np.ndarray, float]:
     """Window ``joints[start + step * k]``, k < W, of a (N, 28, 3) sequence in its canonical frame.
 
     Returns (motion (W, 28, 3) float64 m, origin (3,) = first-frame pelvis on the floor, heading rad)."""
@@ -221,7 +225,9 @@ def mirror_item(item: dict) -> dict:
 
     Valid on normalized motion because the statistics are mirror-symmetric."""
     out = dict(item)
-    out["motion"] = item["motion"][..., list(sk.MIRROR), :] * torch.tensor([1.0, -1.0, 1.0], dtype=item["motion"].dtype)
+    motion = item["motion"]
+    flip = torch.tensor([1.0, -1.0, 1.0], dtype=motion.dtype, device=motion.device)
+    out["motion"] = motion[..., list(sk.MIRROR), :] * flip
     out["voxels"] = item["voxels"].flip(-1)
     for key in ("hand_goal", "pelvis_goal"):
         goal = item[key].clone()
@@ -242,8 +248,6 @@ class _SceneVoxels:
             self.model, self.data, self.qpos0 = None, None, None
             self.voxelizer = LocalVoxelizer(grid, grid_spec)
             return
-        from hsi_sim.scene.loader import load_scene
-
         s = load_scene(scene)
         self.model, self.data = s.model, s.make_data()
         self.qpos0 = self.data.qpos.copy()
