@@ -45,6 +45,7 @@ WALK_TRIES = 3
 TURN_BEFORE_WALK = np.deg2rad(45.0)  # larger heading changes are turned on the spot before walking
 GESTURE_CLEARANCE = 0.7  # m of free floor around the pelvis for bowing, squatting, stretching
 OFF_FLOOR = 0.05
+IN_PLACE_M, IN_PLACE_S = 1.0, 12.0
 MAX_FAILURES = 40  # consecutive activities that could not be placed before a sequence ends early  # share of a walk's frames (away from its ends) the pelvis may spend off that map
 #: in-place actions that use a held object of these categories
 HAND_HELD = {
@@ -77,12 +78,23 @@ def hand_transform(joints: np.ndarray, hand: str) -> np.ndarray:
 
 
 def blend_onto(last: np.ndarray, joints: np.ndarray) -> np.ndarray:
-    """``joints`` (N, 28, 3) with the offset from their first frame to ``last`` (28, 3) added and
-    faded out over BLEND_S seconds (raised cosine), so they continue ``last`` without a jump."""
+    """``joints`` (N, 28, 3) made to continue from ``last`` (28, 3) without a jump: over BLEND_S
+    seconds the difference between ``last`` and the first frame fades out (raised cosine), for the
+    pelvis position and for each bone's direction (unit vectors, renormalized); bones keep the
+    lengths of ``joints``, so the body does not stretch while it blends."""
     out = np.array(joints, dtype=np.float64)
     n = min(len(out), int(BLEND_S * FPS))
-    w = 0.5 * (1.0 + np.cos(np.linspace(0.0, np.pi, n)))
-    out[:n] += w[:, None, None] * (last - out[0])
+    w = 0.5 * (1.0 + np.cos(np.linspace(0.0, np.pi, n)))[:, None]
+    parents = sk.PARENTS
+    blended = out[:n].copy()
+    blended[:, 0] += w * (last[0] - out[0, 0])
+    for j in range(1, sk.NUM_JOINTS):
+        bone = out[:n, j] - out[:n, parents[j]]
+        length = np.linalg.norm(bone, axis=1, keepdims=True)
+        first = normalize(out[0, j] - out[0, parents[j]])
+        direction = normalize(normalize(bone) + w * (normalize(last[j] - last[parents[j]]) - first))
+        blended[:, j] = blended[:, parents[j]] + length * direction
+    out[:n] = blended
     return out
 
 
@@ -212,6 +224,12 @@ class SequenceBuilder:
         self._last_pivot = k
         return (self.pose - centre) @ np.transpose(sk.yaw_matrix(angles), (0, 2, 1)) + centre
 
+    def _in_place(self, piece: MotionPiece) -> bool:
+        """An interaction piece that keeps its feet near where it started (pelvis within
+        IN_PLACE_M, at most IN_PLACE_S long); longer stepping means its target was out of reach."""
+        travel = np.linalg.norm(piece.joints[:, sk.PELVIS, :2] - self.pose[sk.PELVIS, :2], axis=1).max()
+        return bool(travel <= IN_PLACE_M and piece.frames <= IN_PLACE_S * FPS)
+
     def _stays_on_floor(self, pelvis: np.ndarray, start: np.ndarray, end: np.ndarray) -> bool:
         away = (np.linalg.norm(pelvis - start, axis=1) > 0.5) & (np.linalg.norm(pelvis - end, axis=1) > 0.5)
         return bool(np.mean(~self.nav.is_walkable(pelvis[away])) <= OFF_FLOOR) if away.any() else True
@@ -282,6 +300,8 @@ class SequenceBuilder:
         hand = "right" if self.rng.random() < 0.75 else "left"
         target = grasp.pos.copy()
         pick = act.pick_up(self.pose, self.object_pose[name], target, hand, self.rng, object_name=name)
+        if not self._in_place(pick):
+            return False
         contact = pick.events.get(f"contact_{hand}")
         before = self.frames
         self.held = None
@@ -301,9 +321,16 @@ class SequenceBuilder:
         if spot is None:
             return True
         self.walk_to(spot, furniture.category)
-        u = self.rng.uniform(-0.6, 0.6, size=2) * place.size[:2]
-        target = np.array([place.pos[0] + u[0], place.pos[1] + u[1], place.pos[2] + self.object_base[name] + 0.002])
+        # the point of the surface nearest to where the character stands, a little inside its edge
+        c, s_ = math.cos(place.facing), math.sin(place.facing)
+        d = self.pose[sk.PELVIS, :2] - place.pos[:2]
+        local = np.clip([c * d[0] + s_ * d[1], -s_ * d[0] + c * d[1]], -0.7 * place.size[:2], 0.7 * place.size[:2])
+        local = local + self.rng.uniform(-0.05, 0.05, size=2)
+        target = np.array([place.pos[0] + c * local[0] - s_ * local[1], place.pos[1] + s_ * local[0] + c * local[1],
+                           place.pos[2] + self.object_base[name] + 0.002])
         put = act.put_down(self.pose, self.object_pose[name], target, hand, self.rng, object_name=name)
+        if not self._in_place(put):
+            return True  # it stays in the hand; a later fetch or the end of the sequence ends that
         release = put.events.get(f"release_{hand}")
         before = self.frames
         first = self._append(put)
@@ -327,6 +354,8 @@ class SequenceBuilder:
         hand = "right" if self.rng.random() < 0.6 else "left"
         target[2] += 0.01
         piece = act.reach(self.pose, target, hand, self.rng)
+        if not self._in_place(piece):
+            return False
         before = self.frames
         first = self._append(piece)
         contact = piece.events.get(f"contact_{hand}")
