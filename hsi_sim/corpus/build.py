@@ -290,9 +290,7 @@ class SequenceBuilder:
     def fetch(self, name: str) -> bool:
         obj = self.scene.object(name)
         grasp = next((a for a in obj.anchors if a.kind == "grasp"), None)
-        places = [(o, a) for o in self.scene.index.objects.values() if not o.dynamic
-                  for a in o.anchors if a.kind == "place" and o.name != self._support_of(name)]
-        if grasp is None or not places:
+        if grasp is None or self.held is not None:
             return False
         spot = self._approach(grasp.pos, 0.45, 0.75)
         if spot is None or not self.walk_to(spot, obj.category):
@@ -316,11 +314,23 @@ class SequenceBuilder:
         uses = [m for m, cats in HAND_HELD.items() if obj.category in cats and m in act.ACTIONS]
         if uses and self.rng.random() < 0.7:
             self.action(self.rng.choice(uses), obj.category)
+        self.put_away()
+        return True
+
+    def put_away(self) -> bool:
+        """Carry the held object to a support surface of other furniture and put it down."""
+        if self.held is None:
+            return False
+        name, hand = self.held.name, self.held.hand
+        obj = self.scene.object(name)
+        places = [(o, a) for o in self.scene.index.objects.values() if not o.dynamic
+                  for a in o.anchors if a.kind == "place" and o.name != self._support_of(name)]
+        if not places:
+            return False
         furniture, place = places[self.rng.integers(len(places))]
         spot = self._approach(place.pos, 0.45, 0.75)
-        if spot is None:
-            return True
-        self.walk_to(spot, furniture.category)
+        if spot is None or not self.walk_to(spot, furniture.category):
+            return False
         # the point of the surface nearest to where the character stands, a little inside its edge
         c, s_ = math.cos(place.facing), math.sin(place.facing)
         d = self.pose[sk.PELVIS, :2] - place.pos[:2]
@@ -330,7 +340,7 @@ class SequenceBuilder:
                            place.pos[2] + self.object_base[name] + 0.002])
         put = act.put_down(self.pose, self.object_pose[name], target, hand, self.rng, object_name=name)
         if not self._in_place(put):
-            return True  # it stays in the hand; a later fetch or the end of the sequence ends that
+            return False
         release = put.events.get(f"release_{hand}")
         before = self.frames
         first = self._append(put)
@@ -339,6 +349,23 @@ class SequenceBuilder:
         self._segment(first, put, "release", self._texts("put_down", obj.category, furniture.category),
                       f"release_{hand}", object=name, hand_goal=[float(v) for v in target], **extra)
         return True
+
+    def action(self, motion: str, category: str | None = None) -> None:
+        held = None
+        if self.held is not None:
+            held = act.HeldObject(self.held.name, self.object_pose[self.held.name], self.held.hand)
+        piece = act.ACTIONS[motion](self.pose, self.rng, held_object=held)
+        first = self._append(piece)
+        self._segment(first, piece, "hand_held", self._texts(motion, category), None,
+                      object=self.held.name if self.held else None, need_scene=False)
+
+    def _support_of(self, name: str) -> str | None:
+        """The furniture an object stands on at load time (its place anchor box contains it)."""
+        p = self.object_pose[name][:3]
+        for o in self.scene.index.objects.values():
+            if not o.dynamic and np.all(p >= o.aabb[0] - 0.02) and np.all(p[:2] <= o.aabb[1][:2] + 0.02):
+                return o.name
+        return None
 
     def touch(self, name: str) -> bool:
         """Walk up to a piece of furniture and put a hand on its top (a reach without a grasp)."""
@@ -388,23 +415,6 @@ class SequenceBuilder:
         self.action(str(self.rng.choice([g for g in GESTURES if g in act.ACTIONS])))
         return True
 
-    def action(self, motion: str, category: str | None = None) -> None:
-        held = None
-        if self.held is not None:
-            held = act.HeldObject(self.held.name, self.object_pose[self.held.name], self.held.hand)
-        piece = act.ACTIONS[motion](self.pose, self.rng, held_object=held)
-        first = self._append(piece)
-        self._segment(first, piece, "hand_held", self._texts(motion, category), None,
-                      object=self.held.name if self.held else None, need_scene=False)
-
-    def _support_of(self, name: str) -> str | None:
-        """The furniture an object stands on at load time (its place anchor box contains it)."""
-        p = self.object_pose[name][:3]
-        for o in self.scene.index.objects.values():
-            if not o.dynamic and np.all(p >= o.aabb[0] - 0.02) and np.all(p[:2] <= o.aabb[1][:2] + 0.02):
-                return o.name
-        return None
-
     # -- the whole sequence ------------------------------------------------------------------------
     def build(self, seconds: float) -> tuple[Sequence, list[Segment]]:
         cells = np.argwhere(self.nav.walkable)
@@ -417,6 +427,9 @@ class SequenceBuilder:
         furniture = [o.name for o in self.scene.index.objects.values() if not o.dynamic]
         failures = 0
         while self.frames < seconds * FPS and failures < MAX_FAILURES:
+            if self.held is not None:  # whatever is in the hand is put down before anything else
+                failures = 0 if self.put_away() else failures + 1
+                continue
             kind = self.rng.choice(["sit", "lie", "fetch", "touch", "gesture", "idle", "stroll"],
                                    p=[0.28, 0.1, 0.3, 0.08, 0.14, 0.02, 0.08])
             ok = False
