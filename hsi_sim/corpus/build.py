@@ -235,9 +235,10 @@ class SequenceBuilder:
         return bool(np.mean(~self.nav.is_walkable(pelvis[away])) <= OFF_FLOOR) if away.any() else True
 
     def _approach(self, target: np.ndarray, lo: float, hi: float) -> np.ndarray | None:
-        """A walkable spot ``lo``..``hi`` m from ``target`` (x, y), facing it."""
-        cells = np.argwhere(self.nav.walkable)
-        xy = self.nav.to_xy(cells)
+        """A spot ``lo``..``hi`` m from ``target`` (x, y) on the planning map (PLAN_CLEARANCE from
+        furniture, so arms swinging on the last steps stay clear of it)."""
+        cells = np.argwhere(self.plan.walkable)
+        xy = self.plan.to_xy(cells)
         d = np.linalg.norm(xy - target[:2], axis=1)
         ok = np.flatnonzero((d >= lo) & (d <= hi))
         return None if len(ok) == 0 else xy[self.rng.choice(ok)]
@@ -292,11 +293,13 @@ class SequenceBuilder:
         grasp = next((a for a in obj.anchors if a.kind == "grasp"), None)
         if grasp is None or self.held is not None:
             return False
-        spot = self._approach(grasp.pos, 0.45, 0.75)
+        # the grasp point where the object is now (it may have been moved earlier in the sequence)
+        pose = self.object_pose[name]
+        target = quat_to_matrix(pose[3:]) @ self.scene.model.site_pos[grasp.site_id] + pose[:3]
+        spot = self._approach(target, 0.45, 0.75)
         if spot is None or not self.walk_to(spot, obj.category):
             return False
         hand = "right" if self.rng.random() < 0.75 else "left"
-        target = grasp.pos.copy()
         pick = act.pick_up(self.pose, self.object_pose[name], target, hand, self.rng, object_name=name)
         if not self._in_place(pick):
             return False

@@ -8,6 +8,8 @@
   ``*_locomotion``: the same over the frames of locomotion segments (the paper's protocol).
 - ``max_hand_object_gap_m``: between each grasp and its release, the largest distance of the
   holding index finger from the object's grasp point (the grasp site carried by the object pose).
+- ``object_categories``: categories of the movable objects the character handles;
+  ``furniture_categories``: of the furniture it sits or lies on or touches.
 - ``bone_length_std_mm``: the largest standard deviation over frames of any bone's length in
   any sequence (the corpus has one body: it should be ~0).
 """
@@ -45,6 +47,7 @@ def corpus_stats(corpus: Corpus, penetration: bool = True, progress: bool = Fals
     pene_loco: list[np.ndarray] = []
     gaps: list[float] = []
     categories: set[str] = set()
+    furniture: set[str] = set()
     room_types: set[str] = set()
     bone_std = 0.0
     for i, seq in enumerate(tqdm(corpus.sequences, desc="stats", unit="seq", disable=not progress)):
@@ -57,7 +60,8 @@ def corpus_stats(corpus: Corpus, penetration: bool = True, progress: bool = Fals
         segs = [s for s in corpus.segments if s.sequence == i]
         for s in segs:
             if s.object:
-                categories.add(scene.object(s.object).category)
+                o = scene.object(s.object)
+                (categories if o.dynamic else furniture).add(o.category)
             if s.stage == "locomotion" and s.end - s.start >= 2:
                 fs = metrics.foot_sliding(joints[s.start: s.end])["foot_sliding_cm"]
                 slide_num += fs * (s.end - s.start)
@@ -86,6 +90,7 @@ def corpus_stats(corpus: Corpus, penetration: bool = True, progress: bool = Fals
         "motion_type_counts": dict(motions.most_common()),
         "stages": dict(Counter(s.stage for s in corpus.segments).most_common()),
         "object_categories": len(categories),
+        "furniture_categories": len(furniture),
         "scenes": len(scenes),
         "room_types": len(room_types),
         "foot_sliding_locomotion": slide_num / slide_den if slide_den else None,
