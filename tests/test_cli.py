@@ -106,15 +106,18 @@ def test_demo_without_motion_data(tmp_path, capsys, monkeypatch):
 
 
 @pytest.mark.skipif(mocap_root() is None, reason="motion data not found (HSI_SIM_MOCAP)")
-def test_demo_writes_video_and_picture(tmp_path):
-    env = dict(os.environ)
-    out = subprocess.run([sys.executable, "-m", "hsi_sim.cli.main", "demo", "--out", str(tmp_path), "--seconds", "1",
-                          "--width", "160", "--height", "120"], capture_output=True, text=True, env=env)
+def test_demo_writes_video_pictures_and_report(tmp_path):
+    out = subprocess.run([sys.executable, "-m", "hsi_sim.cli.main", "demo", "--out", str(tmp_path), "--seconds", "5",
+                          "--width", "160", "--height", "120"], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     import imageio.v3 as iio
-    assert iio.imread(tmp_path / "demo.mp4").shape[0] == 30
-    assert iio.imread(tmp_path / "demo.png").shape == (240, 320, 3)
-    assert "demo.mp4" in out.stdout and "demo.png" in out.stdout
+
+    frames = np.load(tmp_path / "trajectory.npz")["qpos"].shape[0]
+    assert frames >= 5 * 30 and iio.imread(tmp_path / "demo.mp4").shape[0] == frames
+    assert iio.imread(tmp_path / "demo.png").shape[2] == 3 and iio.imread(tmp_path / "voxels.png").shape == (120, 160, 3)
+    report = json.loads((tmp_path / "report.json").read_text())
+    assert report["points"] == 10475 and "penetration" in report and report["frames"] == frames
+    assert "demo.mp4" in out.stdout and "report.json" in out.stdout
 
 
 def test_viewer_loads_a_retargeted_file(tmp_path, capsys, fk_motion):

@@ -132,7 +132,7 @@ def _hand_gaps(seq, segs, scene) -> list[float]:
 def contact_sheet(corpus: Corpus, path, per_row: int = 6, size: tuple[int, int] = (320, 240)) -> tuple[str, list[str]]:
     """PNG of one key frame per motion type (rendered in its scene); returns (path, motion types)."""
     from hsi_sim.humanoid.retarget import retarget
-    from hsi_sim.render.video import FollowCamera, TrajectoryRenderer, write_png
+    from hsi_sim.render.video import FollowCamera, TrajectoryRenderer, caption, write_png
     from hsi_sim.scene import load_scene
 
     chosen = {}
@@ -153,20 +153,9 @@ def contact_sheet(corpus: Corpus, path, per_row: int = 6, size: tuple[int, int] 
             q[adr: adr + 7] = seq.object_pose[frame, k]
         with TrajectoryRenderer(scene.model, *size, camera=FollowCamera(distance=2.6, elevation=-22),
                                 track_body="humanoid/pelvis", bounds=scene.index.bounds) as r:
-            tiles.append(_label(r.frame(q, snap=True), f"{motion}: {s.texts[0]}"))
+            tiles.append(caption(r.frame(q, snap=True), f"{motion}: {s.texts[0]}"[:60]))
         labels.append(motion)
     while len(tiles) % per_row:
         tiles.append(np.full_like(tiles[0], 255))
     rows = [np.concatenate(tiles[i: i + per_row], axis=1) for i in range(0, len(tiles), per_row)]
     return str(write_png(np.concatenate(rows, axis=0), path)), labels
-
-
-def _label(img: np.ndarray, text: str) -> np.ndarray:
-    """The image with ``text`` on a white strip at the top (PIL, which imageio brings)."""
-    from PIL import Image, ImageDraw
-
-    pil = Image.fromarray(img)
-    draw = ImageDraw.Draw(pil)
-    draw.rectangle([0, 0, img.shape[1], 16], fill=(255, 255, 255))
-    draw.text((4, 2), text[:60], fill=(0, 0, 0))
-    return np.asarray(pil)

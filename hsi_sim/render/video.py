@@ -158,6 +158,17 @@ class TrajectoryRenderer:
             yield self.frame(q)
 
 
+def caption(image: np.ndarray, text: str, height: int = 18) -> np.ndarray:
+    """The image with ``text`` on a white strip along its top (drawn with PIL, which imageio brings)."""
+    from PIL import Image, ImageDraw
+
+    pil = Image.fromarray(image)
+    draw = ImageDraw.Draw(pil)
+    draw.rectangle([0, 0, image.shape[1], height], fill=(255, 255, 255))
+    draw.text((5, 3), text, fill=(0, 0, 0))
+    return np.asarray(pil)
+
+
 def _tmp_path(path: Path) -> Path:
     return path.with_name(f".{path.stem}.partial{path.suffix}")
 
