@@ -1194,3 +1194,19 @@ ACTIONS: dict[str, Callable[..., MotionPiece]] = {
     **{name: partial(_clip_action, takes, name, hand) for name, (takes, hand) in _CLIPS.items()},
     **{name: partial(_procedural, script, name, hand) for name, (script, hand) in _SCRIPTS.items()},
 }
+
+
+def turn(start_pose: np.ndarray, yaw: float, rng: np.random.Generator) -> MotionPiece:
+    """Turn on the spot to face ``yaw`` (rad) by stepping (strides of at most 80 degrees), arms
+    settling to hanging; the feet turn about their centroid. Events: "turned" (last frame)."""
+    start = fit_pose(start_pose)
+    ankles0, feet0, _ = _feet_of(start)
+    c0 = ankles0.mean(axis=0)
+    yaw0 = float(sk.heading(start.joints()[0]))
+    delta = _wrap(float(yaw) - yaw0)
+    ankles1 = c0 + (ankles0 - c0) @ sk.yaw_matrix(delta).T
+    ankles1[:, 2] = ANKLE_HEIGHT
+    feet1 = sk.yaw_matrix(_yaw_of(feet0) + delta)
+    standing = _reframe(_neutral(start), c0, yaw0, c0, yaw0 + delta)
+    pose = breathe(_step_track(start, standing, ankles1, feet1, rng).solve(), rng)
+    return MotionPiece(pose.joints(), "turn", {"turned": len(pose) - 1}, source="procedural")
