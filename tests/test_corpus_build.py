@@ -82,3 +82,18 @@ def test_held_objects_follow_the_hand_and_rest_after_release():
         assert after[0, 2] > 0.3  # on a support surface, not on the floor
         checked += 1
     assert checked >= 1
+
+
+def test_turn_on_the_spot_steps_to_the_new_heading():
+    from hsi_sim import skeleton as sk
+    from hsi_sim.corpus import interactions as act
+    from hsi_sim.corpus.stats import _bone_std_mm
+
+    start = act.rest_pose((1.0, -0.5), 0.3)
+    piece = act.turn(start, 0.3 + 2.6, np.random.default_rng(4))
+    assert piece.motion_type == "turn" and piece.frames >= 20
+    np.testing.assert_allclose(piece.joints[0], start, atol=0.01)
+    end_yaw = float(sk.heading(piece.joints[-1]))
+    assert abs((end_yaw - (0.3 + 2.6) + np.pi) % (2 * np.pi) - np.pi) < np.deg2rad(5)
+    assert np.linalg.norm(piece.joints[-1, 0, :2] - start[0, :2]) < 0.25  # on the spot
+    assert _bone_std_mm(piece.joints) < 1.0 and piece.joints[:, :, 2].min() > -0.01
