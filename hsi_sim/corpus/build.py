@@ -201,8 +201,8 @@ class SequenceBuilder:
                 break
         else:
             return False
-        if abs(turn) >= TURN_BEFORE_WALK:  # face the way first: a stepping turn on the spot, its own stage
-            pivot = act.turn(self.pose, want, self.rng)
+        if abs(turn) >= TURN_BEFORE_WALK:  # face the way first: a pivot on the spot, its own stage
+            pivot = MotionPiece(self._pivot(turn), "turn", {"turned": self._last_pivot - 1}, source="procedural")
             first = self._append(pivot)
             self._segment(first, pivot, "locomotion", self._texts("turn"), "turned")
         first = self._append(piece)
@@ -213,6 +213,16 @@ class SequenceBuilder:
             texts = self._texts("walk", category) if category else self._texts("walk_free")
         self._segment(first, piece, "locomotion", texts, "arrive", pelvis_goal=[float(path[-1][0]), float(path[-1][1])])
         return True
+
+    def _pivot(self, turn: float) -> np.ndarray:
+        """The current pose turned by ``turn`` rad about the pelvis's vertical axis, at up to
+        180 deg/s with eased timing (feet pivot with the body): frames (K, 28, 3)."""
+        k = max(8, int(abs(turn) / np.pi * FPS))
+        t = np.linspace(0.0, 1.0, k)
+        angles = turn * t * t * (3.0 - 2.0 * t)
+        centre = np.array([*self.pose[sk.PELVIS, :2], 0.0])
+        self._last_pivot = k
+        return (self.pose - centre) @ np.transpose(sk.yaw_matrix(angles), (0, 2, 1)) + centre
 
     def _in_place(self, piece: MotionPiece) -> bool:
         """An interaction piece that keeps its feet near where it started (pelvis within
