@@ -11,22 +11,8 @@ import numpy as np
 
 import hsi_sim  # noqa: F401
 from hsi_sim.corpus.format import Corpus
-from hsi_sim.humanoid.retarget import retarget
+from hsi_sim.corpus.playback import sequence_qpos
 from hsi_sim.render.video import FollowCamera, TrajectoryRenderer, write_mp4, write_png
-from hsi_sim.scene import load_scene
-
-
-def scene_qpos(corpus: Corpus, index: int):
-    seq = corpus.sequences[index]
-    fit = retarget(seq.joints)
-    scene = load_scene(seq.scene, shape=fit.humanoid.shape)
-    data = scene.make_data()
-    qpos = np.repeat(data.qpos[None], seq.frames, axis=0)
-    qpos[:, scene.qpos_index] = fit.qpos
-    for k, name in enumerate(seq.object_names):
-        adr = scene.model.jnt_qposadr[scene.model.body(name).jntadr[0]]
-        qpos[:, adr: adr + 7] = seq.object_pose[:, k]
-    return scene, qpos, fit
 
 
 def main() -> None:
@@ -38,7 +24,7 @@ def main() -> None:
     p.add_argument("--tiles", type=int, default=12)
     args = p.parse_args()
     corpus = Corpus.load(args.corpus)
-    scene, qpos, fit = scene_qpos(corpus, args.index)
+    scene, qpos, fit = sequence_qpos(corpus.sequences[args.index])
     segs = [s for s in corpus.segments if s.sequence == args.index]
     with TrajectoryRenderer(scene.model, 480, 360, camera=FollowCamera(distance=3.2, elevation=-25), track_body="humanoid/pelvis",
                             bounds=scene.index.bounds) as r:

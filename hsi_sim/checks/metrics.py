@@ -153,19 +153,6 @@ def _humanoid_geoms(model: mujoco.MjModel) -> np.ndarray:
     return np.array([n.startswith(fmt.HUMANOID_PREFIX) for n in names], dtype=bool)
 
 
-def object_qpos_index(scene: Scene, names: tuple[str, ...] | list[str]) -> np.ndarray:
-    """Scene qpos addresses (K, 7) of the free joints of dynamic objects ``names``."""
-    out = np.empty((len(names), 7), dtype=np.int64)
-    for k, name in enumerate(names):
-        obj = scene.object(name)
-        if not obj.dynamic:
-            raise UserError(f"object {name!r} in {scene.name} is static furniture, not a free-joint object; "
-                            f"dynamic objects: {', '.join(o.name for o in scene.index.dynamic_objects) or 'none'}")
-        adr = int(scene.model.jnt_qposadr[scene.model.body_jntadr[obj.body_id]])
-        out[k] = np.arange(adr, adr + 7)
-    return out
-
-
 def contact_report(scene: Scene, qpos: np.ndarray, object_names: tuple[str, ...] = (),
                    object_qpos: np.ndarray | None = None) -> list[list[dict]]:
     """Per frame, the humanoid's contacts with the scene from MuJoCo's collision detection.
@@ -184,7 +171,7 @@ def contact_report(scene: Scene, qpos: np.ndarray, object_names: tuple[str, ...]
     data = mujoco.MjData(model)
     data.qpos[:] = scene.make_data().qpos
     qpos = np.atleast_2d(qpos)
-    obj_adr = object_qpos_index(scene, object_names) if object_names else None
+    obj_adr = scene.object_qpos_index(object_names) if object_names else None
     report = []
     for t in range(qpos.shape[0]):
         data.qpos[scene.qpos_index] = qpos[t]
@@ -279,7 +266,7 @@ def drop_test(scene: Scene, object_name: str, qpos0: np.ndarray, qvel0: np.ndarr
     more than a physics step). ``flew_away``: the centre of mass left the room bounds (x, y) or got
     more than 3 m from its release point (the run stops then)."""
     obj = scene.object(object_name)
-    adr = object_qpos_index(scene, [object_name])[0]
+    adr = scene.object_qpos_index([object_name])[0]
     model = copy.deepcopy(scene.model)
     human = _humanoid_geoms(model)
     model.geom_contype[human] = 0
@@ -287,7 +274,7 @@ def drop_test(scene: Scene, object_name: str, qpos0: np.ndarray, qvel0: np.ndarr
     data = mujoco.MjData(model)
     data.qpos[scene.qpos_index] = scene.humanoid.rest_qpos()
     for name, pose in (object_poses or {}).items():
-        data.qpos[object_qpos_index(scene, [name])[0]] = pose
+        data.qpos[scene.object_qpos_index([name])[0]] = pose
     q0 = np.asarray(qpos0, dtype=np.float64).copy()
     q0[3:] /= np.linalg.norm(q0[3:])
     data.qpos[adr] = q0

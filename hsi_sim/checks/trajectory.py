@@ -189,7 +189,7 @@ def run_checks(trajectory: Trajectory | str | os.PathLike, drop_objects: bool = 
     started = time.perf_counter()
     shape = BodyShape(traj.rest) if traj.rest is not None else None
     scene = load_scene(_scene_ref(traj), shape=shape)
-    metrics.object_qpos_index(scene, traj.object_names)  # unknown or static objects: UserError now
+    scene.object_qpos_index(traj.object_names)  # unknown or static objects: UserError now
     grid = scene.grid()
     surface = sample_surface(scene.humanoid)
     sdf, lowest = metrics.skin_distances(surface, scene.humanoid, traj.qpos, grid, scene.index.bounds)

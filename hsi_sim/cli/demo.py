@@ -48,12 +48,13 @@ def _output_dir(path: Path) -> Path:
 
 
 def run(args: argparse.Namespace) -> int:
+    import mujoco
     from tqdm import tqdm
 
     from hsi_sim.checks.trajectory import Trajectory, run_checks, save_trajectory
     from hsi_sim.conditions.voxels import DynamicStamp, LocalVoxelizer, predictive_centre
     from hsi_sim.corpus.build import build_one
-    from hsi_sim.humanoid.retarget import retarget
+    from hsi_sim.corpus.playback import sequence_qpos
     from hsi_sim.paths import mocap_root
     from hsi_sim.render.video import FollowCamera, TrajectoryRenderer, caption, write_mp4, write_png
     from hsi_sim.render.voxels import PREDICTIVE_RGBA, add_grid, add_outline
@@ -70,18 +71,11 @@ def run(args: argparse.Namespace) -> int:
     corpus = build_one(args.seed, args.scene, args.seed, "train", seconds=(args.seconds, args.seconds + 1.0))
     seq, segments = corpus.sequences[0], corpus.segments
     t_build = time.perf_counter() - t0
-    fit = retarget(seq.joints.astype(np.float64))
-    scene = load_scene(args.scene, shape=fit.humanoid.shape)
+    scene, qpos, fit = sequence_qpos(seq)
     data = scene.make_data()
-    qpos = np.repeat(data.qpos[None], seq.frames, axis=0)
-    qpos[:, scene.qpos_index] = fit.qpos
-    for k, name in enumerate(seq.object_names):
-        adr = scene.model.jnt_qposadr[scene.model.body(name).jntadr[0]]
-        qpos[:, adr: adr + 7] = seq.object_pose[:, k]
-    label = np.empty(seq.frames, dtype=object)
+    label = np.full(seq.frames, "", dtype=object)
     for s in segments:
         label[s.start: s.end] = f"{s.stage}: {s.texts[0]}"
-    label[label == None] = ""  # noqa: E711 (numpy elementwise)
 
     with TrajectoryRenderer(scene.model, args.width, args.height, shadows=args.shadows, camera=FollowCamera(),
                             track_body="humanoid/pelvis", max_geom=40000, bounds=scene.index.bounds) as renderer:
@@ -97,8 +91,6 @@ def run(args: argparse.Namespace) -> int:
         pelvis, yaw = fit.joints[f, 0, :2], float(heading(fit.joints[f]))
         goal = np.array(reach.hand_goal[:2] if reach.hand_goal else reach.pelvis_goal or pelvis)
         data.qpos[:] = qpos[f]
-        import mujoco
-
         mujoco.mj_kinematics(scene.model, data)
         voxelizer = LocalVoxelizer(scene.grid(), dynamic=DynamicStamp(scene.model))
         dual = voxelizer.dual(pelvis, yaw, reach.stage, goal, data, outside_occupied=False)

@@ -131,9 +131,8 @@ def _hand_gaps(seq, segs, scene) -> list[float]:
 
 def contact_sheet(corpus: Corpus, path, per_row: int = 6, size: tuple[int, int] = (320, 240)) -> tuple[str, list[str]]:
     """PNG of one key frame per motion type (rendered in its scene); returns (path, motion types)."""
-    from hsi_sim.humanoid.retarget import retarget
+    from hsi_sim.corpus.playback import sequence_qpos
     from hsi_sim.render.video import FollowCamera, TrajectoryRenderer, caption, write_png
-    from hsi_sim.scene import load_scene
 
     chosen = {}
     for s in corpus.segments:
@@ -143,14 +142,8 @@ def contact_sheet(corpus: Corpus, path, per_row: int = 6, size: tuple[int, int] 
         seq = corpus.sequences[s.sequence]
         frame = s.key_frame if s.key_frame is not None else (s.start + s.end) // 2
         lo, hi = max(0, frame - 15), min(seq.frames, frame + 15)
-        fit = retarget(seq.joints[lo:hi].astype(np.float64))
-        scene = load_scene(seq.scene, shape=fit.humanoid.shape)
-        data = scene.make_data()
-        q = data.qpos.copy()
-        q[scene.qpos_index] = fit.qpos[frame - lo]
-        for k, name in enumerate(seq.object_names):
-            adr = scene.model.jnt_qposadr[scene.model.body(name).jntadr[0]]
-            q[adr: adr + 7] = seq.object_pose[frame, k]
+        scene, qpos, _ = sequence_qpos(seq, slice(lo, hi))
+        q = qpos[frame - lo]
         with TrajectoryRenderer(scene.model, *size, camera=FollowCamera(distance=2.6, elevation=-22),
                                 track_body="humanoid/pelvis", bounds=scene.index.bounds) as r:
             tiles.append(caption(r.frame(q, snap=True), f"{motion}: {s.texts[0]}"[:60]))

@@ -114,6 +114,19 @@ class Scene:
         mujoco.mj_forward(self.model, data)
         return data
 
+    def object_qpos_index(self, names) -> np.ndarray:
+        """Scene qpos addresses (K, 7) of the free joints of dynamic objects ``names``."""
+        out = np.empty((len(names), 7), dtype=np.int64)
+        for k, name in enumerate(names):
+            obj = self.object(name)
+            if not obj.dynamic:
+                movable = ", ".join(o.name for o in self.index.dynamic_objects) or "none"
+                raise UserError(f"object {name!r} in {self.name} is static furniture, not a free-joint object; "
+                                f"dynamic objects: {movable}")
+            adr = int(self.model.jnt_qposadr[self.model.body_jntadr[obj.body_id]])
+            out[k] = np.arange(adr, adr + 7)
+        return out
+
     def grasp(self, data: mujoco.MjData, hand: str, obj: str) -> None:
         """Weld ``obj`` to ``hand`` (a name in format.HANDS) at their current relative pose; while
         held it does not collide with the humanoid (format.GRASPED_COLLISION)."""
