@@ -1,0 +1,1 @@
+"""Noise schedules and samplers, kept apart from the networks (``hsi_sim.model``)."""

@@ -1,0 +1,111 @@
+"""Checkpoints: weights as safetensors, everything else as JSON; nothing is ever unpickled.
+
+A policy folder holds, per network ``KIND`` (generator or scheduler), ``KIND.safetensors`` (the
+EMA weights, float32) and ``KIND.json``: ``format_version``, ``kind``, ``config`` (the network's
+dataclass), ``stats`` (the motion normalization mean / std (28, 3) in metres) and ``info``
+(training facts). Loading checks the version, the kind, the config fields and every tensor's
+name and shape, and turns a corrupt, truncated or mismatched file into a one-line
+:class:`UserError`. Writes are atomic (temporary file, then rename)."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import torch
+from safetensors import SafetensorError
+from safetensors.torch import load_file, save_file
+
+from hsi_sim.errors import UserError
+from hsi_sim.model.config import GeneratorConfig, SchedulerConfig, from_dict, to_dict
+
+FORMAT_VERSION = 1
+KINDS = {"generator": GeneratorConfig, "scheduler": SchedulerConfig}
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".partial")
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+    os.replace(tmp, path)
+
+
+def atomic_save_tensors(path: Path, tensors: dict[str, torch.Tensor], metadata: dict[str, str] | None = None) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".partial")
+    os.close(fd)
+    try:
+        save_file({k: v.detach().contiguous().cpu() for k, v in tensors.items()}, tmp, metadata=metadata)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+
+
+def read_tensors(path: Path) -> dict[str, torch.Tensor]:
+    """All tensors of a safetensors file, or a UserError naming the file."""
+    if not path.is_file():
+        raise UserError(f"missing checkpoint file {path}")
+    try:
+        return load_file(str(path))
+    except (SafetensorError, OSError, ValueError, RuntimeError) as e:
+        raise UserError(f"{path} is not a readable safetensors file ({str(e).splitlines()[0][:120]}); "
+                        "retrain it or copy it again") from None
+
+
+def save_network(folder: str | os.PathLike, kind: str, module: torch.nn.Module, config, stats: dict,
+                 info: dict | None = None) -> Path:
+    """Write ``folder/KIND.safetensors`` and ``folder/KIND.json``; returns the JSON path."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    atomic_save_tensors(folder / f"{kind}.safetensors", {k: v.float() for k, v in module.state_dict().items()})
+    meta = {"format_version": FORMAT_VERSION, "kind": kind, "config": to_dict(config),
+            "stats": {"mean": np.asarray(stats["mean"]).tolist(), "std": np.asarray(stats["std"]).tolist()},
+            "info": info or {}}
+    atomic_write_text(folder / f"{kind}.json", json.dumps(meta, indent=1))
+    return folder / f"{kind}.json"
+
+
+def read_meta(folder: str | os.PathLike, kind: str) -> dict:
+    """The JSON half of a checkpoint, validated; config as its dataclass, stats as float64 arrays."""
+    path = Path(folder) / f"{kind}.json"
+    if not path.is_file():
+        raise UserError(f"no {kind} in {folder}: {path.name} is missing (train one with `hsi-sim train {kind}`)")
+    try:
+        meta = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise UserError(f"{path} is not valid JSON ({e}); the checkpoint is damaged") from None
+    if meta.get("format_version") != FORMAT_VERSION:
+        raise UserError(f"{path} has checkpoint format {meta.get('format_version')!r}, this version reads "
+                        f"{FORMAT_VERSION}; retrain or use the matching hsi-sim")
+    if meta.get("kind") != kind:
+        raise UserError(f"{path} holds a {meta.get('kind')!r}, not a {kind}")
+    try:
+        meta["config"] = from_dict(KINDS[kind], meta["config"])
+        meta["stats"] = {k: np.asarray(meta["stats"][k], np.float64).reshape(28, 3) for k in ("mean", "std")}
+    except (KeyError, TypeError, ValueError) as e:
+        raise UserError(f"{path}: config or stats are malformed ({e})") from None
+    return meta
+
+
+def load_weights(module: torch.nn.Module, path: Path) -> None:
+    """Load ``path`` into ``module`` strictly: same names, same shapes, or a UserError."""
+    tensors = read_tensors(path)
+    own = module.state_dict()
+    missing, extra = sorted(set(own) - set(tensors)), sorted(set(tensors) - set(own))
+    if missing or extra:
+        raise UserError(f"{path} does not match its config: missing {missing[:3]}, unexpected {extra[:3]}")
+    for k, v in tensors.items():
+        if v.shape != own[k].shape:
+            raise UserError(f"{path}: tensor {k} has shape {tuple(v.shape)}, the config expects {tuple(own[k].shape)}")
+    module.load_state_dict(tensors)
+
+
+def load_network(folder: str | os.PathLike, kind: str, build) -> tuple[torch.nn.Module, dict]:
+    """(module with its weights in eval mode, meta) for ``build(config) -> module``."""
+    meta = read_meta(folder, kind)
+    module = build(meta["config"])
+    load_weights(module, Path(folder) / f"{kind}.safetensors")
+    return module.eval(), meta

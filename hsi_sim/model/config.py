@@ -1,0 +1,155 @@
+"""Model configurations: plain dataclasses that round-trip through JSON.
+
+Presets (``PRESETS``): ``default`` (sized to train on 2 CPU cores in hours), ``release`` (the
+paper's release: 8 layers, width 512, 100 DDPM steps) and ``tiny`` (tests)."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+
+from hsi_sim.errors import UserError
+
+SCENE_INPUTS = ("dual", "single", "walkable")
+SAMPLERS = ("ddpm", "ddim")
+
+
+@dataclass(frozen=True)
+class GeneratorConfig:
+    """The motion diffusion model and how it samples.
+
+    ``frames`` W at ``fps`` with ``history`` given; ``width`` / ``layers`` / ``heads`` / ``ff`` of
+    the denoiser's transformer encoder; ``vit_layers`` of the scene ViT (patch ``patch`` cells over
+    the 32 x 32 plane, heights as channels); ``scene_input`` one of dual (64 channels), single (the
+    current grid, 32 channels) or walkable (a flattened 32 x 32 free-floor map) — the paper's
+    ablations; ``use_progress`` adds the progress-frame embedding to the text (its ablation);
+    ``diffusion_steps`` T of training; ``sampler`` / ``sampler_steps`` the default sampling;
+    ``text_dropout`` the probability of dropping the text in training (classifier-free guidance)."""
+
+    frames: int = 16
+    history: int = 2
+    fps: float = 10.0
+    joints: int = 28
+    width: int = 256
+    layers: int = 4
+    heads: int = 4
+    ff: int = 512
+    dropout: float = 0.1
+    vit_layers: int = 2
+    patch: int = 8
+    grid_cells: int = 32
+    scene_input: str = "dual"
+    use_progress: bool = True
+    text_encoder: str = "minilm"
+    text_dim: int = 384
+    diffusion_steps: int = 100
+    sampler: str = "ddim"
+    sampler_steps: int = 10
+    text_dropout: float = 0.1
+
+    def __post_init__(self) -> None:
+        if self.scene_input not in SCENE_INPUTS:
+            raise UserError(f"scene_input {self.scene_input!r} is not one of {', '.join(SCENE_INPUTS)}")
+        if self.sampler not in SAMPLERS:
+            raise UserError(f"sampler {self.sampler!r} is not one of {', '.join(SAMPLERS)}")
+        if self.width % self.heads:
+            raise UserError(f"width {self.width} must be a multiple of heads {self.heads}")
+        if self.grid_cells % self.patch:
+            raise UserError(f"grid_cells {self.grid_cells} must be a multiple of patch {self.patch}")
+        if not 0 < self.history < self.frames:
+            raise UserError(f"need 0 < history < frames, got {self.history} and {self.frames}")
+        if not 1 <= self.sampler_steps <= self.diffusion_steps:
+            raise UserError(f"sampler_steps must be in 1..{self.diffusion_steps}, got {self.sampler_steps}")
+
+
+@dataclass(frozen=True)
+class SchedulerConfig:
+    """The autonomous stage scheduler: a transformer over [text + progress token, W motion tokens]."""
+
+    frames: int = 16
+    joints: int = 28
+    width: int = 128
+    layers: int = 3
+    heads: int = 4
+    ff: int = 256
+    dropout: float = 0.1
+    use_progress: bool = True
+    text_encoder: str = "minilm"
+    text_dim: int = 384
+    threshold: float = 0.7
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Optimisation: AdamW with linear warm-up then cosine decay, EMA of the weights."""
+
+    batch: int = 128
+    lr: float = 3e-4
+    weight_decay: float = 0.01
+    warmup: int = 200
+    steps: int = 6000
+    ema: float = 0.999
+    grad_clip: float = 1.0
+    seed: int = 0
+    window_stride: int = 3
+    eval_stride: int = 12
+    validate_every: int = 250
+    checkpoint_every: int = 250
+    mirror: bool = True
+    velocity_loss: float = 1.0
+    max_hours: float = 0.0  # stop (resumably) after this wall time; 0 = no limit
+
+
+PRESETS: dict[str, dict] = {
+    "default": {"generator": GeneratorConfig(), "scheduler": SchedulerConfig(), "train": TrainConfig()},
+    "release": {"generator": GeneratorConfig(width=512, layers=8, heads=8, ff=1024, vit_layers=4, sampler="ddpm",
+                                             sampler_steps=100),
+                "scheduler": SchedulerConfig(width=256, layers=3, ff=512), "train": TrainConfig()},
+    "tiny": {"generator": GeneratorConfig(width=32, layers=1, heads=2, ff=64, vit_layers=1, dropout=0.0,
+                                          diffusion_steps=20, sampler_steps=4),
+             "scheduler": SchedulerConfig(width=32, layers=1, heads=2, ff=64, dropout=0.0),
+             "train": TrainConfig(batch=32, warmup=10, steps=200, validate_every=50, checkpoint_every=50)},
+}
+
+
+def to_dict(cfg) -> dict:
+    return asdict(cfg)
+
+
+def from_dict(cls, data: dict):
+    """``cls(**data)`` that names unknown keys instead of a TypeError."""
+    names = {f.name for f in fields(cls)}
+    unknown = sorted(set(data) - names)
+    if unknown:
+        raise UserError(f"unknown {cls.__name__} field(s) {', '.join(unknown)}; known: {', '.join(sorted(names))}")
+    return cls(**data)
+
+
+def load_config(preset: str = "default", file: str | Path | None = None) -> dict:
+    """The preset's configs, overridden by a JSON ``file`` with optional sections generator,
+    scheduler, train (e.g. ``{"generator": {"layers": 8}, "train": {"steps": 100}}``)."""
+    if preset not in PRESETS:
+        raise UserError(f"unknown preset {preset!r}; presets: {', '.join(PRESETS)}")
+    out = dict(PRESETS[preset])
+    if file is None:
+        return out
+    path = Path(file)
+    try:
+        data = json.loads(path.read_text())
+    except OSError as e:
+        raise UserError(f"cannot read config {path}: {e.strerror}") from None
+    except json.JSONDecodeError as e:
+        raise UserError(f"config {path} is not valid JSON: {e}") from None
+    classes = {"generator": GeneratorConfig, "scheduler": SchedulerConfig, "train": TrainConfig}
+    bad = sorted(set(data) - set(classes))
+    if bad:
+        raise UserError(f"config {path}: unknown section(s) {', '.join(bad)}; sections: generator, scheduler, train")
+    for key, cls in classes.items():
+        if key in data:
+            out[key] = from_dict(cls, {**to_dict(out[key]), **data[key]})
+    return out
+
+
+__all__ = ["GeneratorConfig", "SchedulerConfig", "TrainConfig", "PRESETS", "load_config", "to_dict", "from_dict",
+           "replace", "field"]

@@ -1,0 +1,65 @@
+"""The motion denoiser: a transformer encoder over condition tokens and W motion tokens.
+
+Tokens: [diffusion step t, text + progress, scene, goal, motion_1 .. motion_W]. A motion token is
+the frame's normalized joints (28 · 3) through a linear layer, plus a learned position and a
+learned "given / generated" embedding (the first ``history`` frames are given, clean). The
+output at the motion tokens, through a linear layer, is the prediction of x0 (normalized
+joints); the samplers (``hsi_sim.diffusion``) turn predictions into samples.
+
+Conditions (a dict of tensors, batch first): ``text`` (B, text_dim) sentence embeddings,
+``progress`` (B,) frames since the stage began (30 fps), ``voxels`` (B, 64, 32, 32), ``stage``
+(B,) int64, ``hand_goal`` (B, 3), ``has_hand_goal`` (B,), ``pelvis_goal`` (B, 2),
+``has_pelvis_goal`` (B,), ``need_scene`` (B,) bool (False: a learned null scene token), and
+optionally ``drop_text`` (B,) bool (classifier-free guidance). :meth:`condition_tokens` is
+computed once per window and reused over all denoising steps."""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from hsi_sim.model.config import GeneratorConfig
+from hsi_sim.model.goal_encoder import GoalEncoder
+from hsi_sim.model.scene_encoder import SceneEncoder, encoder_stack
+from hsi_sim.model.text import TextProgressToken, sinusoid
+
+CONDITION_TOKENS = 4
+
+
+class MotionDenoiser(nn.Module):
+    """x_t (B, W, 28 · 3), t (B,), condition tokens (B, 4, width) -> x0 prediction (B, W, 28 · 3)."""
+
+    def __init__(self, cfg: GeneratorConfig) -> None:
+        super().__init__()
+        self.cfg = cfg
+        w, d = cfg.width, cfg.joints * 3
+        self.text = TextProgressToken(cfg.text_dim, w, cfg.use_progress)
+        self.scene = SceneEncoder(cfg)
+        self.null_scene = nn.Parameter(torch.zeros(w))
+        self.goal = GoalEncoder(w)
+        self.time = nn.Sequential(nn.Linear(w, w), nn.SiLU(), nn.Linear(w, w))
+        self.motion_in = nn.Linear(d, w)
+        self.given = nn.Embedding(2, w)
+        self.pos = nn.Parameter(torch.randn(1, CONDITION_TOKENS + cfg.frames, w) * 0.02)
+        self.blocks = encoder_stack(w, cfg.heads, cfg.ff, cfg.layers, cfg.dropout)
+        self.norm = nn.LayerNorm(w)
+        self.motion_out = nn.Linear(w, d)
+        given = torch.zeros(cfg.frames, dtype=torch.long)
+        given[: cfg.history] = 1
+        self.register_buffer("given_index", given, persistent=False)
+
+    def condition_tokens(self, cond: dict[str, torch.Tensor]) -> torch.Tensor:
+        """(B, 3, width): text + progress, scene (null where not needed), goal."""
+        text = self.text(cond["text"], cond["progress"], cond.get("drop_text"))
+        scene = self.scene(cond["voxels"])
+        scene = torch.where(cond["need_scene"][:, None], scene, self.null_scene.to(scene.dtype).expand_as(scene))
+        goal = self.goal(cond["stage"], cond["hand_goal"], cond["has_hand_goal"], cond["pelvis_goal"],
+                         cond["has_pelvis_goal"])
+        return torch.stack([text, scene, goal], dim=1)
+
+    def forward(self, x_t: torch.Tensor, t: torch.Tensor, tokens: torch.Tensor) -> torch.Tensor:
+        time = self.time(sinusoid(t, self.cfg.width))[:, None]
+        motion = self.motion_in(x_t) + self.given(self.given_index)[None]
+        h = torch.cat([time, tokens, motion], dim=1) + self.pos
+        h = self.norm(self.blocks(h))
+        return self.motion_out(h[:, CONDITION_TOKENS:])

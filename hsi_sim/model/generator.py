@@ -1,0 +1,69 @@
+"""The generator: denoiser + noise schedule + sampler + normalization, one window at a time.
+
+:meth:`MotionGenerator.sample` takes the canonical history (B, H, 28, 3) in metres and the
+conditions (``denoiser`` docstring) and returns the canonical window (B, W, 28, 3) in metres whose
+first H frames are the history exactly. Classifier-free guidance on the text:
+x0 = x0(∅) + s · (x0(text) − x0(∅)) for ``guidance`` s ≠ 1."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import torch
+
+from hsi_sim.diffusion.samplers import Guide, make_sampler
+from hsi_sim.diffusion.schedule import NoiseSchedule
+from hsi_sim.model.checkpoint import load_network
+from hsi_sim.model.config import GeneratorConfig
+from hsi_sim.model.denoiser import MotionDenoiser
+
+
+class MotionGenerator:
+    """A trained (or fresh) denoiser with its sampling settings and motion statistics."""
+
+    def __init__(self, network: MotionDenoiser, stats: dict, sampler: str | None = None, steps: int | None = None,
+                 guidance: float = 1.0, guide_steps: int = 0) -> None:
+        cfg = network.cfg
+        self.network, self.cfg = network.eval(), cfg
+        self.mean = torch.as_tensor(np.asarray(stats["mean"]), dtype=torch.float32)
+        self.std = torch.as_tensor(np.asarray(stats["std"]), dtype=torch.float32)
+        self.schedule = NoiseSchedule(cfg.diffusion_steps)
+        name = sampler or cfg.sampler
+        self.sampler = make_sampler(name, self.schedule, steps or cfg.sampler_steps, guide_steps)
+        self.guidance = float(guidance)
+
+    @classmethod
+    def load(cls, folder: str | os.PathLike, **kwargs) -> "MotionGenerator":
+        network, meta = load_network(folder, "generator", MotionDenoiser)
+        return cls(network, meta["stats"], **kwargs)
+
+    def normalize(self, motion: torch.Tensor) -> torch.Tensor:
+        return (motion - self.mean) / self.std
+
+    def denormalize(self, motion: torch.Tensor) -> torch.Tensor:
+        return motion * self.std + self.mean
+
+    @torch.no_grad()
+    def sample(self, history: np.ndarray | torch.Tensor, cond: dict[str, torch.Tensor],
+               generator: torch.Generator | None = None, guide: Guide | None = None) -> np.ndarray:
+        """history (B, H, 28, 3) canonical metres -> window (B, W, 28, 3) canonical metres (float32).
+
+        ``guide(x0, t)`` sees and returns normalized predictions (B, W, 28 · 3)."""
+        cfg = self.cfg
+        hist = self.normalize(torch.as_tensor(np.asarray(history), dtype=torch.float32))
+        b = hist.shape[0]
+        hist = hist.reshape(b, cfg.history, -1)
+        tokens = self.network.condition_tokens(cond)
+        if self.guidance != 1.0:
+            null = self.network.condition_tokens({**cond, "drop_text": torch.ones(b, dtype=torch.bool)})
+
+        def denoise(x: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
+            x0 = self.network(x, t, tokens)
+            if self.guidance != 1.0:
+                x0_null = self.network(x, t, null)
+                x0 = x0_null + self.guidance * (x0 - x0_null)
+            return x0
+
+        x0 = self.sampler.sample(denoise, (b, cfg.frames, cfg.joints * 3), hist, generator, guide)
+        return self.denormalize(x0.reshape(b, cfg.frames, cfg.joints, 3)).numpy()

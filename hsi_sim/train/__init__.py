@@ -1,0 +1,1 @@
+"""Training: cached corpus windows, the generator and scheduler loops, resumable state."""

@@ -1,0 +1,76 @@
+"""Train a policy folder end to end: caches, statistics, the task, the loop, the model card.
+
+``train_policy("generator" | "scheduler", corpus, eval_corpus, out, ...)`` is what
+``hsi-sim train`` calls. The motion statistics come from the training corpus's windows
+(``corpus.windows.compute_stats``) and are stored with the weights; a resumed run reuses the
+stored ones."""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from hsi_sim.corpus.format import Corpus
+from hsi_sim.corpus.windows import WindowSpec, compute_stats
+from hsi_sim.errors import UserError
+from hsi_sim.model.checkpoint import read_meta
+from hsi_sim.model.config import load_config, to_dict
+from hsi_sim.train.loop import RunResult, train
+from hsi_sim.train.model_card import write_model_card
+from hsi_sim.train.tasks import GeneratorTask, SchedulerTask
+from hsi_sim.train.window_cache import WindowBatches, window_cache
+
+KINDS = ("generator", "scheduler")
+
+
+def train_policy(kind: str, corpus: str | os.PathLike, eval_corpus: str | os.PathLike, out: str | os.PathLike,
+                 preset: str = "default", config_file: str | None = None, resume: bool = False,
+                 steps: int | None = None, max_hours: float | None = None, workers: int = 2,
+                 command: str | None = None, progress: bool = True) -> RunResult:
+    if kind not in KINDS:
+        raise UserError(f"unknown network {kind!r}; train one of: {', '.join(KINDS)}")
+    corpus, eval_corpus, out = Path(corpus), Path(eval_corpus), Path(out)
+    for c in (corpus, eval_corpus):
+        if not (c / "index.json").is_file():
+            raise UserError(f"{c} is not a corpus folder (no index.json); build it with `hsi-sim corpus build`")
+    cfgs = load_config(preset, config_file)
+    tcfg = cfgs["train"]
+    if steps is not None or max_hours is not None:
+        from dataclasses import replace
+        tcfg = replace(tcfg, **({"steps": steps} if steps is not None else {}),
+                       **({"max_hours": max_hours} if max_hours is not None else {}))
+    net_cfg = cfgs[kind]
+    torch.set_num_threads(max(1, os.cpu_count() or 1))
+    t0 = time.time()
+    train_data = window_cache(corpus, tcfg.window_stride, workers, net_cfg.text_encoder, progress)
+    val_data = window_cache(eval_corpus, tcfg.eval_stride, workers, net_cfg.text_encoder, progress)
+    if resume and (out / f"{kind}.json").is_file():
+        stats = read_meta(out, kind)["stats"]
+    else:
+        stats = compute_stats(Corpus.load(corpus), WindowSpec(stride=tcfg.window_stride))
+    if kind == "generator":
+        task = GeneratorTask(net_cfg, tcfg.velocity_loss)
+    else:
+        pos = float(train_data["stage_end"].mean())
+        task = SchedulerTask(net_cfg, pos_weight=(1 - pos) / max(pos, 1e-6))
+    info = {"corpus": str(corpus), "eval_corpus": str(eval_corpus), "preset": preset, "config_file": config_file,
+            "command": command or " ".join(sys.argv), "train_windows": int(len(train_data["motion"])),
+            "eval_windows": int(len(val_data["motion"])), "corpus_hours": Corpus.load(corpus).hours,
+            "parameters": int(sum(p.numel() for p in task.build().parameters())),
+            "machine": f"{platform.machine()}, {os.cpu_count()} CPU cores"
+                       + (f", {torch.cuda.get_device_name(0)}" if torch.cuda.is_available() else ""),
+            "torch": torch.__version__, "cache_seconds": round(time.time() - t0, 1)}
+    train_batches = WindowBatches(train_data, stats, mirror=tcfg.mirror)
+    val_batches = WindowBatches(val_data, stats, mirror=False)
+
+    def card(step: int, seconds: float, validation: dict) -> None:
+        write_model_card(out)
+
+    return train(task, train_batches, val_batches, stats, out, tcfg, resume, info, progress, on_checkpoint=card)

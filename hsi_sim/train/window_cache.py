@@ -1,0 +1,181 @@
+"""Training windows computed once and kept as arrays, so CPU training spends its time on the net.
+
+:func:`window_cache` turns every ``stride``-th window of a corpus (``corpus.windows``) into
+arrays: raw canonical motion (N, W, 28, 3) float32 metres, the dual voxels bit-packed (N, 8192)
+uint8, progress, stage, goals and flags, the scheduler label, and the segment of each window.
+The segments' paraphrases become ids into one text table, with each text's left/right-swapped
+twin (for mirroring) and the table's sentence embeddings. The arrays are saved under
+``<cache>/windows/<key>.npz`` (key: the corpus files, the window spec, the encoder, the cache
+version) and reused; the voxels are computed by ``workers`` processes with a progress bar.
+
+:class:`WindowBatches` draws batches from the arrays: the paraphrase per item and the mirror
+coin from a numpy generator, motion normalized by the given statistics, voxels unpacked to
+float32, mirrored items reflected exactly as ``corpus.windows.mirror_item`` does."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import multiprocessing as mp
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from hsi_sim import paths
+from hsi_sim import skeleton as sk
+from hsi_sim.corpus.format import Corpus
+from hsi_sim.corpus.windows import CorpusWindows, WindowSpec, swap_sides
+from hsi_sim.errors import UserError
+
+CACHE_VERSION = 1
+_FIELDS = ("progress", "stage", "hand_goal", "has_hand_goal", "pelvis_goal", "has_pelvis_goal", "stage_end",
+           "need_scene")
+
+
+def _cache_key(folder: Path, spec: WindowSpec, encoder: str) -> str:
+    h = hashlib.sha1()
+    h.update((folder / "index.json").read_bytes())
+    st = (folder / "arrays.npz").stat()
+    h.update(f"{st.st_size}|{CACHE_VERSION}|{encoder}|{spec}".encode())
+    return h.hexdigest()[:16]
+
+
+_WORKER: dict = {}
+
+
+def _init_worker(folder: str, spec: WindowSpec) -> None:
+    torch.set_num_threads(1)
+    _WORKER["ds"] = CorpusWindows(folder, spec, normalize=False, mirror=False)
+
+
+def _compute(rows: np.ndarray) -> dict[str, np.ndarray]:
+    ds: CorpusWindows = _WORKER["ds"]
+    out: dict[str, list] = {k: [] for k in ("motion", "voxels", *_FIELDS)}
+    for i in rows:
+        item = ds[int(i)]
+        out["motion"].append(item["motion"].numpy())
+        out["voxels"].append(np.packbits(item["voxels"].numpy().astype(bool).ravel()))
+        for k in _FIELDS:
+            out[k].append(item[k].numpy())
+    return {k: np.stack(v) for k, v in out.items()}
+
+
+def _text_table(corpus: Corpus) -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray]:
+    """(texts, segment offsets (S + 1,), text ids of the segments, swapped-twin id per text)."""
+    texts: list[str] = []
+    ids: dict[str, int] = {}
+
+    def tid(t: str) -> int:
+        if t not in ids:
+            ids[t] = len(texts)
+            texts.append(t)
+        return ids[t]
+
+    offsets, flat = [0], []
+    for seg in corpus.segments:
+        flat.extend(tid(t) for t in seg.texts)
+        offsets.append(len(flat))
+    swapped, i = [], 0
+    while i < len(texts):  # twins may add texts, whose twins are already there
+        swapped.append(tid(swap_sides(texts[i])))
+        i += 1
+    return texts, np.asarray(offsets, np.int64), np.asarray(flat, np.int64), np.asarray(swapped, np.int64)
+
+
+def window_cache(folder: str | os.PathLike, stride: int, workers: int = 2, encoder: str = "minilm",
+                 progress: bool = True) -> dict[str, np.ndarray]:
+    """The cached arrays of corpus ``folder`` at window ``stride`` (built on first use)."""
+    folder = Path(folder)
+    if not (folder / "index.json").is_file():
+        raise UserError(f"{folder} is not a corpus folder (no index.json); build one with `hsi-sim corpus build`")
+    spec = WindowSpec(stride=stride)
+    key = _cache_key(folder, spec, encoder)
+    out_dir = paths.cache_dir() / "windows"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / f"{key}.npz"
+    if path.is_file():
+        with np.load(path, allow_pickle=False) as z:
+            data = {k: z[k] for k in z.files}
+        data["texts"] = json.loads(str(data.pop("texts_json")))
+        return data
+
+    ds = CorpusWindows(folder, spec, normalize=False, mirror=False)
+    n = len(ds)
+    if n == 0:
+        raise UserError(f"corpus {folder} has no training window (sequences shorter than {spec.span} frames)")
+    chunks = np.array_split(np.arange(n), max(1, n // 256))
+    parts = []
+    bar = tqdm(total=n, desc=f"windows of {folder.name}", unit="win", disable=not progress)
+    if workers > 1:
+        ctx = mp.get_context("spawn")
+        with ctx.Pool(workers, initializer=_init_worker, initargs=(str(folder), spec)) as pool:
+            for part in pool.imap(_compute, chunks):
+                parts.append(part)
+                bar.update(len(part["motion"]))
+    else:
+        _init_worker(str(folder), spec)
+        for rows in chunks:
+            parts.append(_compute(rows))
+            bar.update(len(rows))
+    bar.close()
+    data = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    data["segment"] = ds.index[:, 2].copy()
+    texts, offsets, flat, swapped = _text_table(ds.corpus)
+    from hsi_sim.model.text import text_encoder
+    data.update(text_offsets=offsets, text_ids=flat, text_swapped=swapped,
+                embeddings=text_encoder(encoder).encode(texts).astype(np.float32))
+    fd, tmp = tempfile.mkstemp(dir=out_dir, prefix=f".{key}.", suffix=".partial.npz")
+    os.close(fd)
+    np.savez(tmp, texts_json=np.asarray(json.dumps(texts)), **data)
+    os.replace(tmp, path)
+    data["texts"] = texts
+    return data
+
+
+class WindowBatches:
+    """Batches of cached windows as the model's inputs (see the module docstring)."""
+
+    def __init__(self, data: dict[str, np.ndarray], stats: dict, mirror: bool = False) -> None:
+        self.data, self.mirror = data, mirror
+        self.mean = np.asarray(stats["mean"], np.float32)
+        self.std = np.asarray(stats["std"], np.float32)
+        self.n = len(data["motion"])
+        self.cells = int(round((data["voxels"].shape[1] * 8 / 2) ** (1 / 3)))
+
+    def __len__(self) -> int:
+        return self.n
+
+    def batch(self, rows: np.ndarray, rng: np.random.Generator) -> dict[str, torch.Tensor]:
+        d, rows = self.data, np.asarray(rows, np.int64)
+        b, n = len(rows), self.cells
+        motion = (d["motion"][rows] - self.mean) / self.std
+        voxels = np.unpackbits(d["voxels"][rows], axis=1).reshape(b, 2 * n, n, n).astype(np.float32)
+        seg = d["segment"][rows]
+        lo, hi = d["text_offsets"][seg], d["text_offsets"][seg + 1]
+        text = d["text_ids"][lo + (rng.random(b) * (hi - lo)).astype(np.int64)]
+        hand, pelvis = d["hand_goal"][rows].copy(), d["pelvis_goal"][rows].copy()
+        flip = (rng.random(b) < 0.5) if self.mirror else np.zeros(b, bool)
+        if flip.any():
+            motion[flip] = motion[flip][:, :, list(sk.MIRROR)] * np.array([1.0, -1.0, 1.0], np.float32)
+            voxels[flip] = voxels[flip][..., ::-1]
+            hand[flip, 1] *= -1
+            pelvis[flip, 1] *= -1
+            text[flip] = d["text_swapped"][text[flip]]
+        return {
+            "motion": torch.from_numpy(np.ascontiguousarray(motion, np.float32)).reshape(b, motion.shape[1], -1),
+            "voxels": torch.from_numpy(np.ascontiguousarray(voxels)),
+            "text": torch.from_numpy(d["embeddings"][text]),
+            "text_id": torch.from_numpy(text),
+            "progress": torch.from_numpy(d["progress"][rows].astype(np.int64)),
+            "stage": torch.from_numpy(d["stage"][rows].astype(np.int64)),
+            "hand_goal": torch.from_numpy(hand.astype(np.float32)),
+            "has_hand_goal": torch.from_numpy(d["has_hand_goal"][rows].astype(bool)),
+            "pelvis_goal": torch.from_numpy(pelvis.astype(np.float32)),
+            "has_pelvis_goal": torch.from_numpy(d["has_pelvis_goal"][rows].astype(bool)),
+            "need_scene": torch.from_numpy(d["need_scene"][rows].astype(bool)),
+            "stage_end": torch.from_numpy(d["stage_end"][rows].astype(np.float32)),
+        }
