@@ -33,6 +33,8 @@ from hsi_sim.corpus import interactions as act
 from hsi_sim.corpus.clip import FPS, MotionPiece
 from hsi_sim.corpus.format import Corpus, Segment, Sequence
 from hsi_sim.corpus.locomotion import LocomotionDatabase, synthesize_walk
+from hsi_sim.corpus.seating import leg_clearance, sit_target
+from hsi_sim.corpus.settle import TOUCH_HOLD, settle
 from hsi_sim.corpus.text import sample_texts
 from hsi_sim.errors import UserError
 from hsi_sim.rotations import matrix_to_quat, normalize, quat_to_matrix
@@ -58,6 +60,8 @@ GESTURES = ("wave_right_hand", "wave_left_hand", "wave_both_hands", "raise_right
 #: motion type -> text template key (text.TEMPLATES)
 TEXT_KEY = {"read_book": "read", "wave_right_hand": "wave", "wave_left_hand": "wave", "wave_both_hands": "wave",
             "raise_right_hand": "raise_hand", "raise_left_hand": "raise_hand", "raise_both_hands": "raise_hand"}
+#: smallest ankle distances (m) in front of the hips tried when sitting (act.SEATED_FOOT_MIN first)
+SEAT_FOOT_STEPS = (0.22, 0.29, 0.36, 0.43)
 SEAT_CATEGORIES = ("sofa", "armchair", "chair", "office_chair", "stool", "bar_stool", "bed")
 
 
@@ -128,6 +132,7 @@ class SequenceBuilder:
     segments: list[Segment] = field(default_factory=list)
     object_tracks: dict[str, list[tuple[int, np.ndarray]]] = field(default_factory=dict)
     held: _Held | None = None
+    settle_motion: bool = True  # take the finished sequence out of the furniture (corpus/settle.py)
 
     def __post_init__(self) -> None:
         data = self.scene.make_data()
@@ -254,14 +259,30 @@ class SequenceBuilder:
         if spot is None or not self.walk_to(spot, obj.category):
             return False
         seat = float(a.pos[2] - act.SIT_ABOVE)
-        down = act.sit_down(self.pose, a.pos, a.facing, seat, self.rng)
+        target = sit_target(self.scene.grid(), self.scene.index.bounds, a.pos, a.facing)  # deep seats: sit forward
+        down = self._sit_clear_of_seat(target, a.facing, seat)
         first = self._append(down)
         self._segment(first, down, "scene_interaction", self._texts("sit_down", obj.category), "seated",
-                      object=name, pelvis_goal=[float(a.pos[0]), float(a.pos[1])])
+                      object=name, pelvis_goal=[float(target[0]), float(target[1])])
         up = act.stand_up(self.pose, self.rng)
         first = self._append(up)
         self._segment(first, up, "scene_interaction", self._texts("stand_up", obj.category), "stand", object=name)
         return True
+
+    def _sit_clear_of_seat(self, anchor: np.ndarray, facing: float, seat: float) -> MotionPiece:
+        """sit_down with the feet far enough forward that the seated shins and feet miss the
+        seat's front (SEAT_FOOT_STEPS tried in order, the first with leg_clearance >= 0 kept,
+        else the clearest); every try uses the same random stream."""
+        seed = int(self.rng.integers(2 ** 62))
+        best, best_gap = None, -np.inf
+        for foot_min in SEAT_FOOT_STEPS:
+            down = act.sit_down(self.pose, anchor, facing, seat, np.random.default_rng(seed), foot_min=foot_min)
+            gap = leg_clearance(down.joints[down.events["seated"]], self.scene.grid(), self.scene.index.bounds)
+            if gap > best_gap:
+                best, best_gap = down, gap
+            if gap >= 0.0:
+                break
+        return best
 
     def lie(self, name: str) -> bool:
         obj = self.scene.object(name)
@@ -418,6 +439,25 @@ class SequenceBuilder:
         self.action(str(self.rng.choice([g for g in GESTURES if g in act.ACTIONS])))
         return True
 
+    def hand_intervals(self, frames: int) -> dict[str, list[tuple[int, int]]]:
+        """Per hand, the frame ranges it must stay where it is while the body settles: from a
+        grasp's contact to the release (the sequence's end if never released), and TOUCH_HOLD
+        frames around a touch's contact."""
+        out: dict[str, list[tuple[int, int]]] = {"left": [], "right": []}
+        for k, g in enumerate(self.segments):
+            for side in ("left", "right"):
+                contact = getattr(g, f"{side}_hand")
+                if g.stage != "reach" or contact is None:
+                    continue
+                if g.object and self.scene.object(g.object).dynamic:
+                    release = next((getattr(r, f"{side}_hand") for r in self.segments[k + 1:]
+                                    if r.stage == "release" and r.object == g.object
+                                    and getattr(r, f"{side}_hand") is not None), frames - 1)
+                    out[side].append((contact, release))
+                else:
+                    out[side].append((contact - TOUCH_HOLD, contact + TOUCH_HOLD))
+        return out
+
     # -- the whole sequence ------------------------------------------------------------------------
     def build(self, seconds: float) -> tuple[Sequence, list[Segment]]:
         cells = np.argwhere(self.nav.walkable)
@@ -453,6 +493,8 @@ class SequenceBuilder:
                 ok = spot is not None and self.walk_to(spot, None)
             failures = 0 if ok else failures + 1
         joints = np.concatenate(self.pieces)
+        if self.settle_motion:
+            joints = settle(joints, self.scene.grid(), self.scene.index.bounds, self.hand_intervals(len(joints))).joints
         names = sorted(str(n) for n in self.object_tracks)
         pose = None
         if names:

@@ -441,8 +441,9 @@ class _Seat:
     feet: np.ndarray  # (2, 3, 3)
 
 
-def _seat(anchor: np.ndarray, facing: float, rng: np.random.Generator) -> _Seat:
-    """The clip in the seat frame and the seated stance for this seat (see the module docstring)."""
+def _seat(anchor: np.ndarray, facing: float, rng: np.random.Generator, foot_min: float = SEATED_FOOT_MIN) -> _Seat:
+    """The clip in the seat frame and the seated stance for this seat (see the module docstring);
+    the ankles at least ``foot_min`` (m) in front of the hips."""
     ph = _sit_phases()
     raw = _on_floor(_clip(SIT_CLIP), ph.d0)
     yaw_c = float(sk.heading(raw.joints()[ph.s0]))
@@ -454,8 +455,9 @@ def _seat(anchor: np.ndarray, facing: float, rng: np.random.Generator) -> _Seat:
     f_c = float(np.mean((ank - hips) @ fwd))
     v_c = float(np.mean(hips[:, 2] - ank[:, 2]))
     v = v_c + (anchor[2] - clip.root[ph.s0, 2])
-    d = max(math.hypot(f_c, v_c), math.hypot(v, SEATED_FOOT_MIN))
-    f = math.sqrt(max(d * d - v * v, SEATED_FOOT_MIN ** 2))
+    foot_min = max(foot_min, SEATED_FOOT_MIN)
+    d = max(math.hypot(f_c, v_c), math.hypot(v, foot_min))
+    f = math.sqrt(max(d * d - v * v, foot_min ** 2))
     ankles = ank + (f - f_c) * fwd
     ankles += rng.normal(0.0, 0.02, (2, 1)) * fwd + rng.normal(0.0, 0.012, (2, 1)) * left
     ankles[:, 2] = ANKLE_HEIGHT
@@ -481,10 +483,10 @@ def _hands_on_thighs(seated: Pose, ankles: np.ndarray, feet: np.ndarray, rng: np
 
 
 def _sit_track(start: Pose, anchor: np.ndarray, facing: float, rng: np.random.Generator,
-               hold_seconds: float) -> tuple[_Track, int]:
+               hold_seconds: float, foot_min: float = SEATED_FOOT_MIN) -> tuple[_Track, int]:
     """Approach (stepping turn), descent and a seated hold; returns the track and the first seated frame."""
     ph = _sit_phases()
-    seat = _seat(anchor, facing, rng)
+    seat = _seat(anchor, facing, rng, foot_min)
     c = seat.clip
     j = c.joints()
     ank_i = list(sk.ANKLES)
@@ -536,17 +538,18 @@ def _stand_track(seated: Pose, rng: np.random.Generator, hold_seconds: float) ->
 
 
 def sit_down(start_pose: np.ndarray, sit_anchor_pos: np.ndarray, facing_yaw: float, seat_height: float,
-             rng: np.random.Generator) -> MotionPiece:
+             rng: np.random.Generator, foot_min: float = SEATED_FOOT_MIN) -> MotionPiece:
     """Turn, step in front of the seat and sit so the pelvis lands on ``sit_anchor_pos`` (3,) facing
     ``facing_yaw`` (rad); ends after 0.8-1.4 s seated. Events: "seated". ``seat_height`` (m) is the
     seat surface, 0.40-0.75 m; the anchor must be 0-0.3 m above it (the scene format puts it 0.1 m
-    above); the seated stance follows from the anchor's height."""
+    above); the seated stance follows from the anchor's height, the ankles at least ``foot_min`` (m)
+    in front of the hips (a seat whose front reaches the floor needs them beyond its front face)."""
     anchor = np.asarray(sit_anchor_pos, dtype=np.float64)
     if not 0.0 <= anchor[2] - seat_height <= 0.3:
         raise ValueError(f"sit anchor at z={anchor[2]:.2f} m is not 0-0.3 m above the seat ({seat_height:.2f} m): "
                          "the anchor is the pelvis target, not the seat surface")
     start = fit_pose(start_pose)
-    track, seated = _sit_track(start, anchor, float(facing_yaw), rng, rng.uniform(0.8, 1.4))
+    track, seated = _sit_track(start, anchor, float(facing_yaw), rng, rng.uniform(0.8, 1.4), foot_min)
     pose = breathe(track.solve(), rng)
     return MotionPiece(pose.joints(), "sit_down", {"seated": seated}, source="cmu/113_15")
 
