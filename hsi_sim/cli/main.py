@@ -18,11 +18,11 @@ USER_ERRORS = (UserError, NoGLBackend, ValueError, OSError)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from hsi_sim.cli import bench, check, corpus, demo, info, navigate, retarget, scenes, train
+    from hsi_sim.cli import bench, check, corpus, demo, info, navigate, preview, retarget, scenes, train
 
     parser = argparse.ArgumentParser(prog="hsi-sim", description="Text-driven character-scene interaction in MuJoCo.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for module in (info, bench, demo, retarget, navigate, check, scenes, corpus, train):
+    for module in (info, bench, demo, retarget, navigate, check, scenes, corpus, train, preview):
         p = sub.add_parser(module.NAME, help=module.HELP, description=module.__doc__)
         module.add_arguments(p)
         p.set_defaults(run=module.run)
@@ -32,6 +32,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)  # the command line, for records such as model cards
     try:
         return int(args.run(args) or 0)
     except KeyboardInterrupt:

@@ -36,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
         args.out.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise UserError(f"cannot create the policy folder {args.out}: {e.strerror}") from None
-    command = "hsi-sim " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    command = "hsi-sim " + " ".join(shlex.quote(a) for a in args.argv)
     try:
         result = train_policy(args.network, args.corpus, args.eval_corpus, args.out, args.preset, args.config_file,
                               args.resume, args.steps, args.max_hours, args.workers, command)
