@@ -227,6 +227,7 @@ class DropResult:
     fell_through: bool = False
     flew_away: bool = False
     travelled_m: float = 0.0
+    path: np.ndarray | None = None  # (F, 7) poses every 1 / record_fps s from the release on, when recorded
 
     def to_dict(self) -> dict:
         return {"object": self.object, "came_to_rest": self.came_to_rest, "time_s": self.time_s,
@@ -252,7 +253,7 @@ def _supports(model: mujoco.MjModel, data: mujoco.MjData, own: np.ndarray) -> di
 
 def drop_test(scene: Scene, object_name: str, qpos0: np.ndarray, qvel0: np.ndarray | None = None,
               max_time: float = 5.0, grid: OccupancyGrid | None = None,
-              object_poses: dict[str, np.ndarray] | None = None) -> DropResult:
+              object_poses: dict[str, np.ndarray] | None = None, record_fps: float | None = None) -> DropResult:
     """Release a dynamic object and simulate until it rests or ``max_time`` (s) passes.
 
     ``qpos0`` (7,): position (m) and quaternion (wxyz) of its free joint; ``qvel0`` (6,): MuJoCo's
@@ -264,7 +265,8 @@ def drop_test(scene: Scene, object_name: str, qpos0: np.ndarray, qvel0: np.ndarr
     at any step (release included), or, by ``grid`` (static scene SDF with walls), more than 1 cm
     inside static geometry at release or at the end (not checked per step: one SDF lookup costs
     more than a physics step). ``flew_away``: the centre of mass left the room bounds (x, y) or got
-    more than 3 m from its release point (the run stops then)."""
+    more than 3 m from its release point (the run stops then). ``record_fps``: also return the
+    pose every 1 / record_fps s (frame 0 = the release pose) in ``path``."""
     obj = scene.object(object_name)
     adr = scene.object_qpos_index([object_name])[0]
     model = copy.deepcopy(scene.model)
@@ -291,8 +293,11 @@ def drop_test(scene: Scene, object_name: str, qpos0: np.ndarray, qvel0: np.ndarr
     still_steps = int(np.ceil(REST_DURATION / model.opt.timestep))
     still, rest_time, travelled, flew = 0, 0.0, 0.0, False
     x0, y0, x1, y1 = scene.index.bounds
+    path = [data.qpos[adr].copy()] if record_fps else None
     while data.time < max_time:
         mujoco.mj_step(model, data)
+        if path is not None and data.time >= len(path) / record_fps - 1e-9:
+            path.append(data.qpos[adr].copy())
         com = data.xipos[obj.body_id]
         fell |= bool(com[2] < -FELL_MARGIN)
         travelled = max(travelled, float(np.linalg.norm(com - start)))
@@ -312,4 +317,4 @@ def drop_test(scene: Scene, object_name: str, qpos0: np.ndarray, qvel0: np.ndarr
     supports = _supports(model, data, _root_bodies(model)[model.geom_bodyid] == obj.body_id)
     support = max(supports, key=supports.get) if supports and max(supports.values()) > 0 else None
     return DropResult(object_name, rested, rest_time if rested else float(data.time), data.qpos[adr].copy(), support,
-                      supports, fell, flew, travelled)
+                      supports, fell, flew, travelled, None if path is None else np.asarray(path))

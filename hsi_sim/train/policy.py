@@ -28,6 +28,20 @@ from hsi_sim.train.tasks import GeneratorTask, SchedulerTask
 from hsi_sim.train.window_cache import WindowBatches, window_cache
 
 KINDS = ("generator", "scheduler")
+START_POSE = "start_pose.json"
+
+
+def write_start_pose(corpus: Corpus, out: str | os.PathLike) -> Path:
+    """``out/start_pose.json``: the corpus's first frame (a relaxed standing pose (28, 3), m) in its
+    canonical frame (pelvis over the origin, heading 0): the pose a rollout starts from."""
+    from hsi_sim import skeleton as sk
+    from hsi_sim.model.checkpoint import atomic_write_text
+    first = corpus.sequences[0].joints[:1].astype(np.float64)
+    canonical, _, _ = sk.canonicalize(first[None])
+    path = Path(out) / START_POSE
+    atomic_write_text(path, json.dumps({"joints": np.round(canonical[0, 0], 5).tolist(),
+                                        "source": "first frame of the training corpus, canonical"}))
+    return path
 
 
 def train_policy(kind: str, corpus: str | os.PathLike, eval_corpus: str | os.PathLike, out: str | os.PathLike,
@@ -67,6 +81,8 @@ def train_policy(kind: str, corpus: str | os.PathLike, eval_corpus: str | os.Pat
             "machine": f"{platform.machine()}, {os.cpu_count()} CPU cores"
                        + (f", {torch.cuda.get_device_name(0)}" if torch.cuda.is_available() else ""),
             "torch": torch.__version__, "cache_seconds": round(time.time() - t0, 1)}
+    if not (out / START_POSE).is_file():
+        write_start_pose(Corpus.load(corpus), out)
     train_batches = WindowBatches(train_data, stats, mirror=tcfg.mirror)
     val_batches = WindowBatches(val_data, stats, mirror=False)
 

@@ -1,0 +1,87 @@
+"""Run a scripted episode: several instructions in sequence in one scene, from a YAML file:
+
+    scene: kitchen_01
+    seed: 0                       # optional
+    start: [0.5, 0.0, 90]         # optional: x m, y m, heading degrees
+    policy: default               # optional
+    video: true                   # optional
+    steps:
+      - walk to the counter
+      - pick up the cup
+      - {instruction: put it on the table, goal: [1.0, 0.5, 0.76]}
+      - sit on the chair
+
+Writes the episode next to the file (OUT defaults to a folder named after it)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+NAME = "run"
+HELP = "a scripted episode (YAML: scene + a list of instructions)"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("episode", type=Path, help="episode YAML file")
+    p.add_argument("--out", type=Path, default=None, help="output folder (default out/<file name>)")
+    p.add_argument("--video", action="store_true", help="render OUT/episode.mp4 (also `video: true` in the file)")
+    p.add_argument("--no-checks", action="store_true")
+
+
+def read_episode_file(path: Path) -> dict:
+    import numpy as np
+    import yaml
+
+    from hsi_sim.errors import UserError
+    from hsi_sim.rollout.session import Instruction
+
+    try:
+        spec = yaml.safe_load(path.read_text())
+    except OSError as e:
+        raise UserError(f"cannot read {path}: {e.strerror}") from None
+    except yaml.YAMLError as e:
+        raise UserError(f"{path} is not valid YAML: {str(e).splitlines()[0]}") from None
+    if not isinstance(spec, dict) or "scene" not in spec or not isinstance(spec.get("steps"), list) or not spec["steps"]:
+        raise UserError(f"{path} needs a `scene:` and a non-empty `steps:` list of instructions")
+    steps = []
+    for k, s in enumerate(spec["steps"]):
+        if isinstance(s, str):
+            steps.append(Instruction(s))
+        elif isinstance(s, dict) and isinstance(s.get("instruction"), str):
+            goal = s.get("goal")
+            if goal is not None and (not isinstance(goal, list) or len(goal) != 3):
+                raise UserError(f"{path}: step {k + 1}: goal must be [x, y, z] in metres")
+            steps.append(Instruction(s["instruction"], None if goal is None else np.asarray(goal, float)))
+        else:
+            raise UserError(f"{path}: step {k + 1} must be a sentence or {{instruction: ..., goal: [x, y, z]}}")
+    start = spec.get("start")
+    if start is not None and (not isinstance(start, list) or len(start) != 3):
+        raise UserError(f"{path}: start must be [x, y, heading_degrees]")
+    unknown = sorted(set(spec) - {"scene", "seed", "start", "policy", "video", "steps", "steps_per_window"})
+    if unknown:
+        raise UserError(f"{path}: unknown key(s) {', '.join(unknown)}; keys: scene, seed, start, policy, video, steps")
+    return {"scene": str(spec["scene"]), "seed": int(spec.get("seed", 0)), "start": start,
+            "policy": spec.get("policy"), "video": bool(spec.get("video", False)), "steps": steps}
+
+
+def run(args: argparse.Namespace) -> int:
+    from hsi_sim.cli.rollout import stage_printer, summary
+    from hsi_sim.rollout.session import run_episode
+
+    spec = read_episode_file(args.episode)
+    out = args.out or Path("out") / args.episode.stem
+    for k, s in enumerate(spec["steps"]):
+        print(f"step {k + 1}: {s.text}")
+    try:
+        ep = run_episode(spec["scene"], spec["steps"], out, spec["policy"],
+                         tuple(spec["start"]) if spec["start"] else None, spec["seed"], None,
+                         args.video or spec["video"], on_stage=stage_printer(), checks=not args.no_checks)
+    except KeyboardInterrupt:
+        print(f"hsi-sim: interrupted; what was generated is saved in {out}", file=sys.stderr)
+        return 130
+    print(summary(ep, out))
+    if args.video or spec["video"]:
+        print(f"video     {out / 'episode.mp4'}")
+    return 0

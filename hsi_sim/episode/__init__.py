@@ -1,0 +1,1 @@
+"""The episode record: what a rollout produced, saved as episode.npz + episode.json."""

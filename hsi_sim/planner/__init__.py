@@ -1,0 +1,1 @@
+"""Instruction -> grounded stages: decomposition into stages and grounding of words to the scene."""

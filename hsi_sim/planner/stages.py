@@ -1,0 +1,66 @@
+"""What a plan is: stages grounded in one scene, the rollout's input.
+
+A :class:`Stage` carries what a corpus segment annotates (``corpus.format.Segment``): the stage
+kind (one of ``corpus.format.STAGES``), the corpus motion type, the text the model is given,
+and the world-frame goals the model is conditioned on — ``pelvis_goal`` (x, y) m for locomotion
+(the spot to walk to) and seat / bed interactions (the sit or lie target), ``hand_goal`` (x, y, z)
+m of the index finger for reach (the grasp point) and release (where the object goes) — plus
+what the rollout needs to act in MuJoCo (the target body, the hand, the anchor)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hsi_sim.corpus.format import STAGES
+
+
+@dataclass
+class Stage:
+    kind: str  # locomotion | reach | scene_interaction | hand_held | release
+    motion_type: str  # the corpus's motion type (walk, carry, sit_down, pick_up, put_down, drink, wave_right_hand ...)
+    text: str  # the sentence given to the model for this stage
+    target: str | None = None  # scene body the stage is about (furniture or dynamic object), if any
+    pelvis_goal: np.ndarray | None = None  # (2,) world m
+    hand_goal: np.ndarray | None = None  # (3,) world m
+    hand: str | None = None  # "left" | "right" for reach / release / hand-held with an object
+    anchor: str | None = None  # anchor kind used: sit | lie | grasp | place
+    support: str | None = None  # release: the furniture the object is put on
+    need_scene: bool = True
+
+    def __post_init__(self) -> None:
+        if self.kind not in STAGES:
+            raise ValueError(f"stage kind {self.kind!r} is not one of {', '.join(STAGES)}")
+        if self.pelvis_goal is not None:
+            self.pelvis_goal = np.asarray(self.pelvis_goal, np.float64).reshape(2)
+        if self.hand_goal is not None:
+            self.hand_goal = np.asarray(self.hand_goal, np.float64).reshape(3)
+
+    def as_json(self) -> dict:
+        out = {k: getattr(self, k) for k in ("kind", "motion_type", "text", "target", "hand", "anchor", "support",
+                                              "need_scene")}
+        out["pelvis_goal"] = None if self.pelvis_goal is None else [float(v) for v in self.pelvis_goal]
+        out["hand_goal"] = None if self.hand_goal is None else [float(v) for v in self.hand_goal]
+        return out
+
+
+@dataclass
+class CharacterState:
+    """What the planner must know of the character when an instruction arrives."""
+
+    pelvis_xy: np.ndarray  # (2,) world m
+    heading: float = 0.0  # rad
+    posture: str = "standing"  # standing | sitting | lying
+    held: str | None = None  # dynamic object in a hand
+    hand: str | None = None  # the hand holding it
+    seat: str | None = None  # furniture sat or lain on
+
+
+@dataclass
+class Plan:
+    instruction: str
+    stages: list[Stage] = field(default_factory=list)
+
+    def as_json(self) -> dict:
+        return {"instruction": self.instruction, "stages": [s.as_json() for s in self.stages]}

@@ -1,0 +1,1 @@
+"""Auto-regressive rollout: plan stages -> windows of generated motion -> humanoid and objects in MuJoCo."""

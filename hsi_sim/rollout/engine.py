@@ -1,0 +1,316 @@
+"""The rollout engine: stages in, windows of generated motion out, the humanoid and objects in MuJoCo.
+
+Per window (DESIGN.md's data flow): the canonical frame of the last 2 generated frames (10 fps);
+the dual voxels there with the dynamic objects at their current poses; the stage's text with the
+progress frame number (42 more per window); the stage goal in the canonical frame (locomotion: the
+direction to a sub-goal on the walkable map's shortest path, length min(distance, 0.8 m)); the
+generator samples the window (history kept exactly, hand-penetration guidance in the last
+denoising steps); its 14 new frames are appended and upsampled to the output's 30 fps (linear
+between the 10 fps frames); the stage scheduler gives p(stage ends).
+
+Stage ends and success:
+- locomotion: the pelvis within ``arrive_m`` of the goal, or p ≥ threshold within 2 · ``arrive_m``;
+- reach: a grasp — the hand's index knuckle at its closest to the grasp point, closer than
+  ``grasp_m`` — then p ≥ threshold or one more window; the weld switches on at that frame;
+- release: the held object at its closest to the place point (closer than ``place_m``) — the
+  weld switches off there and MuJoCo takes the object until it rests; then p ≥ threshold or one
+  more window (the stage fails, and the object is let go, if it ends without reaching the place);
+- scene_interaction / hand_held: p ≥ threshold; sit / lie succeed when the pelvis ends within
+  ``seat_m`` of the goal and low enough (sitting: pelvis < 0.8 m; lying: < 0.75 m), stand / get
+  up when the pelvis is back above 0.8 m.
+A stage that does not end within its length guard (locomotion 10 s + 2 s per path metre, others
+``max_stage_s``) is stopped and failed, and the rest of the plan is skipped: never a hang."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+import torch
+
+from hsi_sim import skeleton as sk
+from hsi_sim.conditions.voxels import LOCOMOTION, LOCOMOTION_LOOKAHEAD, DynamicStamp, LocalVoxelizer, as_channels
+from hsi_sim.corpus.format import STAGES
+from hsi_sim.errors import UserError
+from hsi_sim.planner.stages import Stage
+from hsi_sim.rollout.guidance import HandGuidance
+from hsi_sim.rollout.objects import ObjectTracker
+from hsi_sim.rollout.policy import Policy
+from hsi_sim.scene import Scene
+
+OUT_FPS = 30.0
+FINGER = {"left": sk.INDEX["left_index1"], "right": sk.INDEX["right_index1"]}
+
+
+@dataclass
+class RolloutSettings:
+    seed: int = 0
+    arrive_m: float = 0.3
+    grasp_m: float = 0.10
+    place_m: float = 0.12
+    seat_m: float = 0.15
+    max_stage_s: float = 15.0
+    guidance: bool = True
+    lookahead_m: float = 1.5
+
+
+@dataclass
+class StageResult:
+    stage: Stage
+    start: int  # output frame (30 fps) where the stage began
+    end: int = -1  # output frame after its last
+    windows: int = 0
+    success: bool = False
+    reason: str = ""
+    end_probability: float = 0.0
+    grasp_frame: int | None = None
+    release_frame: int | None = None
+    closest_m: float | None = None  # reach / release: closest hand (object) distance to the goal
+    seconds: float = 0.0
+
+    def as_json(self) -> dict:
+        return {**self.stage.as_json(), "start_frame": self.start, "end_frame": self.end, "windows": self.windows,
+                "success": self.success, "reason": self.reason, "end_probability": round(self.end_probability, 4),
+                "grasp_frame": self.grasp_frame, "release_frame": self.release_frame,
+                "closest_m": None if self.closest_m is None else round(self.closest_m, 4),
+                "seconds": round(self.seconds, 3)}
+
+
+@dataclass
+class RolloutState:
+    """Everything generated so far (what an interrupted rollout still saves)."""
+
+    joints10: list[np.ndarray]  # (28, 3) world frames at 10 fps
+    joints: list[np.ndarray]  # (28, 3) world frames at 30 fps, frame 0 = the start pose
+    object_poses: list[dict[str, np.ndarray]]  # per output frame
+    stages: list[StageResult] = field(default_factory=list)
+    timings: dict[str, float] = field(default_factory=lambda: {"conditions_s": 0.0, "diffusion_s": 0.0,
+                                                               "scheduler_s": 0.0, "objects_s": 0.0})
+
+
+def start_pose(pose: np.ndarray, xy: np.ndarray, heading: float) -> np.ndarray:
+    """A canonical standing pose (28, 3) (pelvis over the origin, heading 0) placed at ``xy`` facing ``heading``."""
+    p = np.asarray(pose, np.float64)
+    return sk.from_frame(p[None, None], np.array([xy[0], xy[1], 0.0]), np.asarray(heading))[0, 0]
+
+
+class RolloutEngine:
+    def __init__(self, scene: Scene, policy: Policy, settings: RolloutSettings = RolloutSettings()) -> None:
+        self.scene, self.policy, self.settings = scene, policy, settings
+        self.cfg = policy.generator.cfg
+        self.grid = scene.grid()
+        self.nav = scene.walkable(0.25)
+        self.voxelizer = LocalVoxelizer(self.grid, dynamic=DynamicStamp(scene.model))
+        self.data = scene.make_data()
+        self.objects = ObjectTracker.start(scene, OUT_FPS)
+        names = list(self.objects.poses)
+        self._adr = dict(zip(names, scene.object_qpos_index(names))) if names else {}
+        g = policy.generator
+        self.guidance = HandGuidance(self.grid, scene.index.bounds, g.mean.numpy(), g.std.numpy()) \
+            if settings.guidance and g.sampler.guide_steps > 0 else None
+        self.generator = torch.Generator().manual_seed(settings.seed)
+        self.step = int(round(OUT_FPS / self.cfg.fps))
+
+    # -- state ----------------------------------------------------------------------------------
+    def begin(self, pose: np.ndarray) -> RolloutState:
+        """A state standing still in ``pose`` (28, 3), world; refuses a start inside furniture."""
+        pelvis = pose[sk.PELVIS, :2]
+        if not bool(self.nav.is_walkable(pelvis[None])[0]):
+            near = self.nav.nearest_walkable(pelvis, 1.0)
+            hint = f"; the nearest free spot is ({near[0]:.2f}, {near[1]:.2f})" if near is not None else ""
+            raise UserError(f"the start ({pelvis[0]:.2f}, {pelvis[1]:.2f}) is inside furniture or off the floor of "
+                            f"{self.scene.name}{hint}; choose another --start")
+        return RolloutState([pose.copy(), pose.copy()], [pose.copy()], [dict(self.objects.poses)])
+
+    def _set_objects(self) -> None:
+        for name, pose in self.objects.poses.items():
+            self.data.qpos[self._adr[name]] = pose
+        mujoco.mj_kinematics(self.scene.model, self.data)
+
+    # -- one window -----------------------------------------------------------------------------
+    def _goal_inputs(self, stage: Stage, origin: np.ndarray, yaw: float, subgoal: np.ndarray | None):
+        hand, pelvis = np.zeros(3), np.zeros(2)
+        has_hand = stage.hand_goal is not None and stage.kind != "hand_held"
+        has_pelvis = (stage.pelvis_goal is not None or subgoal is not None) and stage.kind != "hand_held"
+        if has_hand:
+            hand = sk.to_frame(stage.hand_goal[None, None], origin, yaw)[0, 0]
+        if has_pelvis:
+            target = subgoal if stage.kind == LOCOMOTION and subgoal is not None else stage.pelvis_goal
+            pelvis = sk.to_frame(np.r_[target, 0.0][None, None], origin, yaw)[0, 0, :2]
+            dist = float(np.linalg.norm(pelvis))
+            if stage.kind == LOCOMOTION and dist > LOCOMOTION_LOOKAHEAD:
+                pelvis *= LOCOMOTION_LOOKAHEAD / dist
+        return hand, has_hand, pelvis, has_pelvis
+
+    def _window(self, state: RolloutState, stage: Stage, text: np.ndarray, progress: int,
+                subgoal: np.ndarray | None) -> tuple[np.ndarray, float]:
+        """Sample one window; returns (its 14 new frames (14, 28, 3) world, p(stage ends))."""
+        t0 = time.perf_counter()
+        hist = np.stack(state.joints10[-self.cfg.history:])
+        origin, yaw = sk.canonical_transform(hist[None])
+        origin, yaw = origin[0], float(yaw[0])
+        hand, has_hand, pelvis, has_pelvis = self._goal_inputs(stage, origin, yaw, subgoal)
+        goal_xy = (subgoal if stage.kind == LOCOMOTION and subgoal is not None else
+                   stage.pelvis_goal if stage.pelvis_goal is not None else
+                   stage.hand_goal[:2] if stage.hand_goal is not None else None)
+        self._set_objects()
+        voxels = as_channels(self.voxelizer.dual(origin[:2], yaw, stage.kind, goal_xy, self.data)).astype(np.float32)
+        b = lambda a, dt=torch.float32: torch.as_tensor(np.asarray(a), dtype=dt)[None]  # noqa: E731
+        cond = {"text": torch.from_numpy(text[None]), "progress": b(progress, torch.int64), "voxels": b(voxels),
+                "stage": b(STAGES.index(stage.kind), torch.int64), "hand_goal": b(hand),
+                "has_hand_goal": b(has_hand, torch.bool), "pelvis_goal": b(pelvis),
+                "has_pelvis_goal": b(has_pelvis, torch.bool), "need_scene": b(stage.need_scene, torch.bool)}
+        t1 = time.perf_counter()
+        guide = self.guidance.frame(origin, yaw) if self.guidance is not None else None
+        canon_hist = sk.to_frame(hist[None], origin[None], np.array([yaw]))
+        window = self.policy.generator.sample(canon_hist, cond, self.generator, guide)[0].astype(np.float64)
+        t2 = time.perf_counter()
+        p = self.policy.stage_end_probability(window, text, progress)
+        t3 = time.perf_counter()
+        state.timings["conditions_s"] += t1 - t0
+        state.timings["diffusion_s"] += t2 - t1
+        state.timings["scheduler_s"] += t3 - t2
+        new = sk.from_frame(window[None], origin[None], np.array([yaw]))[0, self.cfg.history:]
+        return new, p
+
+    def _append(self, state: RolloutState, new10: np.ndarray) -> np.ndarray:
+        """Append 10 fps frames and their 30 fps upsampling; returns the new output frames (K, 28, 3)."""
+        knots = np.concatenate([state.joints10[-1][None], new10])
+        s = np.arange(1, self.step * (len(knots) - 1) + 1) / self.step
+        lo = np.minimum(np.floor(s).astype(int), len(knots) - 2)
+        w = (s - lo)[:, None, None]
+        fine = (1 - w) * knots[lo] + w * knots[lo + 1]
+        state.joints10.extend(new10)
+        return fine
+
+    # -- stages ---------------------------------------------------------------------------------
+    def run_stage(self, state: RolloutState, stage: Stage) -> StageResult:
+        s = self.settings
+        t_start = time.perf_counter()
+        res = StageResult(stage, start=len(state.joints) - 1)
+        text = self.policy.text.encode([stage.text])[0]
+        path, limit_s = None, s.max_stage_s
+        if stage.kind == LOCOMOTION:
+            if stage.pelvis_goal is None:
+                raise UserError(f"locomotion stage {stage.text!r} has no goal")
+            here = state.joints10[-1][sk.PELVIS, :2]
+            try:
+                path = self.nav.shortest_path(here, stage.pelvis_goal, snap=0.6)
+            except UserError as e:
+                res.reason, res.end = f"no path: {e}", len(state.joints) - 1
+                return res
+            limit_s = 10.0 + 2.0 * float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+        max_windows = max(1, int(np.ceil(limit_s * self.cfg.fps / (self.cfg.frames - self.cfg.history))))
+        progress, after_event = 0, None
+        closest = np.inf
+        for k in range(max_windows):
+            pelvis = state.joints10[-1][sk.PELVIS, :2]
+            subgoal = self.nav.subgoal(pelvis, path, s.lookahead_m) if path is not None else None
+            new10, p = self._window(state, stage, text, progress, subgoal)
+            res.windows, res.end_probability = k + 1, p
+            progress += (self.cfg.frames - self.cfg.history) * self.step
+            fine = self._append(state, new10)
+            t0 = time.perf_counter()
+            first = len(state.joints)
+            event = self._objects(state, stage, fine, first, res)
+            state.timings["objects_s"] += time.perf_counter() - t0
+            state.joints.extend(fine)
+            if event and after_event is None:
+                after_event = k
+            if res.closest_m is not None:
+                closest = min(closest, res.closest_m)
+            end = p >= self.policy.threshold
+            last = state.joints[-1]
+            if stage.kind == LOCOMOTION:
+                dist = float(np.linalg.norm(last[sk.PELVIS, :2] - stage.pelvis_goal))
+                if dist < s.arrive_m or (end and dist < 2 * s.arrive_m):
+                    res.success, res.reason = True, f"arrived ({dist:.2f} m from the goal)"
+                    break
+            elif stage.kind in ("reach", "release"):
+                if after_event is not None and (end or k > after_event):
+                    res.success, res.reason = True, "grasped" if stage.kind == "reach" else "placed"
+                    break
+                if end and after_event is None and k >= 1:
+                    res.reason = f"ended without {'a grasp' if stage.kind == 'reach' else 'reaching the place'}"
+                    break
+            elif end:
+                res.success, res.reason = self._interaction_success(stage, last)
+                break
+        else:
+            res.reason = f"length guard: did not end within {limit_s:.0f} s"
+        if stage.kind == "release" and self.objects.held is not None and res.release_frame is None:
+            self.objects.release(len(state.joints) - 1)  # let go anyway: the object falls where it is
+            res.release_frame = len(state.joints) - 1
+        res.end = len(state.joints)
+        res.seconds = time.perf_counter() - t_start
+        return res
+
+    def _interaction_success(self, stage: Stage, pose: np.ndarray) -> tuple[bool, str]:
+        h = float(pose[sk.PELVIS, 2])
+        if stage.motion_type in ("sit_down", "lie_down") and stage.pelvis_goal is not None:
+            d = float(np.linalg.norm(pose[sk.PELVIS, :2] - stage.pelvis_goal))
+            low = 0.8 if stage.motion_type == "sit_down" else 0.75
+            ok = d <= self.settings.seat_m and h < low
+            return ok, f"pelvis {d:.2f} m from the {stage.anchor or 'goal'}, {h:.2f} m high"
+        if stage.motion_type in ("stand_up", "get_up"):
+            return h > 0.8, f"pelvis {h:.2f} m high"
+        return True, "ended by the scheduler"
+
+    def _objects(self, state: RolloutState, stage: Stage, fine: np.ndarray, first: int, res: StageResult) -> bool:
+        """Grasp / release bookkeeping over new output frames ``fine`` (K, 28, 3) starting at frame
+        ``first``; appends their object poses. Returns True when the stage's event happened here."""
+        tr = self.objects
+        event = False
+        poses = [dict(tr.poses) for _ in fine]
+        if stage.kind == "reach" and stage.target in tr.poses and tr.held is None and res.grasp_frame is None:
+            hand = stage.hand or "right"
+            d = np.linalg.norm(fine[:, FINGER[hand]] - tr.grasp_point(stage.target), axis=1)
+            i = int(np.argmin(d))
+            res.closest_m = float(d[i]) if res.closest_m is None else min(res.closest_m, float(d[i]))
+            if d[i] < self.settings.grasp_m and (i < len(d) - 1 or d[-1] > d.min()):
+                tr.grasp(stage.target, hand, fine[i], first + i)
+                res.grasp_frame, event = first + i, True
+                held = tr.follow(fine[i:])
+                for j in range(i, len(fine)):
+                    poses[j][stage.target] = held[j - i]
+            state.object_poses.extend(poses)
+            return event
+        if tr.held is not None:
+            name = tr.held.name
+            held = tr.follow(fine)
+            for j in range(len(fine)):
+                poses[j][name] = held[j]
+            if stage.kind == "release" and stage.hand_goal is not None and res.release_frame is None:
+                d = np.linalg.norm(held[:, :3] - stage.hand_goal, axis=1)
+                i = int(np.argmin(d))
+                res.closest_m = float(d[i]) if res.closest_m is None else min(res.closest_m, float(d[i]))
+                if d[i] < self.settings.place_m and i < len(d) - 1:
+                    tr.poses[name] = held[i]
+                    rel = tr.release(first + i)
+                    res.release_frame, event = first + i, True
+                    path = rel.drop.path
+                    for j in range(i, len(fine)):
+                        poses[j][name] = path[min(j - i, len(path) - 1)]
+        else:
+            for rel in tr.releases:  # objects still falling or settling after an earlier release
+                path = rel.drop.path
+                for j in range(len(fine)):
+                    k = first + j - rel.frame
+                    if 0 <= k < len(path):
+                        poses[j][rel.name] = path[k]
+        state.object_poses.extend(poses)
+        return event
+
+    def run(self, state: RolloutState, stages: list[Stage], progress=None) -> RolloutState:
+        """Run ``stages`` in order from ``state``; a failed stage skips the rest. ``progress(stage_result)``
+        is called after each stage. On Ctrl-C the state keeps what was generated (re-raised)."""
+        for stage in stages:
+            res = self.run_stage(state, stage)
+            state.stages.append(res)
+            if progress is not None:
+                progress(res)
+            if not res.success:
+                break
+        return state

@@ -1,0 +1,62 @@
+"""From a rollout state to an episode: IK to humanoid qpos, object tracks, contacts, checks.
+
+The generated joints (30 fps) are fitted by the retargeter with the scene's humanoid (the
+corpus's proportions, so no shape fit); the objects a stage grasped get their per-frame poses;
+MuJoCo's contact report gives the per-frame contacts; ``hsi-sim check``'s report comes with it."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from hsi_sim.checks import metrics
+from hsi_sim.checks.trajectory import Trajectory, run_checks
+from hsi_sim.episode.record import Episode
+from hsi_sim.humanoid.retarget import Retargeter
+from hsi_sim.rollout.engine import OUT_FPS, RolloutState
+from hsi_sim.scene import Scene
+
+
+def finish(scene: Scene, state: RolloutState, meta: dict, checks: bool = True) -> Episode:
+    t0 = time.perf_counter()
+    n = min(len(state.joints), len(state.object_poses))
+    joints = np.stack(state.joints[:n])
+    fit = Retargeter(scene.humanoid).solve(joints)
+    t1 = time.perf_counter()
+    moved = sorted({h.name for h in _grasps(state)})
+    obj = np.stack([[state.object_poses[t][m] for m in moved] for t in range(n)]) if moved else None
+    stage = np.full(n, -1, np.int32)
+    for k, r in enumerate(state.stages):
+        stage[r.start + 1: min(r.end, n)] = k
+    report = metrics.contact_report(scene, fit.qpos, tuple(moved), obj)
+    rows = [(t, c["body"], c["other"], c["depth_m"]) for t, frame in enumerate(report) for c in frame]
+    contacts = {"contact_frame": np.array([r[0] for r in rows], np.int32),
+                "contact_body": np.array([r[1] for r in rows], dtype=str),
+                "contact_other": np.array([r[2] for r in rows], dtype=str),
+                "contact_depth": np.array([r[3] for r in rows], np.float32)}
+    t2 = time.perf_counter()
+    ep = Episode(scene.path.as_posix() if scene.path is not None and not _is_library(scene) else scene.name,
+                 joints, fit.qpos, scene.humanoid.shape.rest, stage, moved, obj, contacts, dict(meta), OUT_FPS)
+    if checks:
+        traj = Trajectory(ep.scene, fit.qpos, scene.humanoid.shape.rest, tuple(moved), obj, OUT_FPS)
+        ep.meta["checks"] = run_checks(traj)
+    t3 = time.perf_counter()
+    ep.meta.setdefault("timings", {}).update({"ik_s": round(t1 - t0, 3), "contacts_s": round(t2 - t1, 3),
+                                              "checks_s": round(t3 - t2, 3),
+                                              "ik_mean_error_mm": round(fit.mean_error_mm, 3)})
+    return ep
+
+
+def _grasps(state: RolloutState):
+    from hsi_sim.rollout.objects import Held
+    out: list[Held] = []
+    for r in state.stages:
+        if r.grasp_frame is not None and r.stage.target:
+            out.append(Held(r.stage.target, r.stage.hand or "right", np.eye(4), r.grasp_frame))
+    return out
+
+
+def _is_library(scene: Scene) -> bool:
+    from hsi_sim.paths import scenes_dir
+    return scene.path is not None and scene.path.parent.resolve() == scenes_dir().resolve()

@@ -1,0 +1,61 @@
+"""Hand-penetration guidance: in the last denoising steps, push hand joints out of furniture.
+
+For each predicted hand joint p (wrists, index and ring knuckles, fingertips sites) with scene
+signed distance d(p) < 0 (``checks.metrics.scene_sdf``: static scene and walls, m), move it by
+−d(p) · n(p) + ``margin`` · n(p), n = ∇d / |∇d| (central differences, h = 2 cm): onto the surface
+along the outward normal (DESIGN.md's rule, with the SDF gradient as the mean outward normal of
+the nearest surface). Works on the sampler's normalized x0 prediction of one window whose
+canonical frame is (``origin``, ``yaw``)."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from hsi_sim import skeleton as sk
+from hsi_sim.checks.metrics import scene_sdf
+from hsi_sim.scene.occupancy import OccupancyGrid
+
+HAND_JOINTS = tuple(sk.INDEX[n] for n in ("left_wrist", "right_wrist", "left_index1", "right_index1",
+                                          "left_ring1", "right_ring1"))
+
+
+class HandGuidance:
+    def __init__(self, grid: OccupancyGrid, bounds: np.ndarray, mean: np.ndarray, std: np.ndarray,
+                 margin: float = 0.005, step: float = 0.02) -> None:
+        self.grid, self.bounds = grid, np.asarray(bounds, np.float64)
+        self.mean, self.std = np.asarray(mean, np.float32), np.asarray(std, np.float32)
+        self.margin, self.h = float(margin), float(step)
+        self.origin, self.yaw = np.zeros(3), 0.0
+        self.moved = 0  # hand joints moved so far (a count for the episode record)
+
+    def frame(self, origin: np.ndarray, yaw: float) -> "HandGuidance":
+        """Set the canonical frame of the window about to be sampled."""
+        self.origin, self.yaw = np.asarray(origin, np.float64), float(yaw)
+        return self
+
+    def sdf_and_normal(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """d (n,) and unit outward normals (n, 3) at world points (n, 3)."""
+        d = scene_sdf(self.grid, self.bounds, p)
+        offsets = np.eye(3) * self.h
+        grad = np.stack([(scene_sdf(self.grid, self.bounds, p + o) - scene_sdf(self.grid, self.bounds, p - o))
+                         / (2 * self.h) for o in offsets], axis=-1)
+        norm = np.linalg.norm(grad, axis=-1, keepdims=True)
+        return d, np.where(norm > 1e-9, grad / np.maximum(norm, 1e-9), 0.0)
+
+    def __call__(self, x0: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
+        b, w, _ = x0.shape
+        motion = x0.detach().numpy().reshape(b, w, sk.NUM_JOINTS, 3) * self.std + self.mean
+        hands = motion[:, :, HAND_JOINTS]  # (b, w, k, 3) canonical
+        world = sk.from_frame(hands.reshape(b, 1, -1, 3), np.broadcast_to(self.origin, (b, 3)), np.full(b, self.yaw))
+        flat = world.reshape(-1, 3)
+        d, n = self.sdf_and_normal(flat)
+        inside = d < 0
+        if not inside.any():
+            return x0
+        self.moved += int(inside.sum())
+        flat = flat + np.where(inside[:, None], (self.margin - d)[:, None] * n, 0.0)
+        back = sk.to_frame(flat.reshape(b, 1, -1, 3), np.broadcast_to(self.origin, (b, 3)), np.full(b, self.yaw))[:, 0]
+        motion[:, :, HAND_JOINTS] = back.reshape(b, w, len(HAND_JOINTS), 3)
+        out = (motion - self.mean) / self.std
+        return torch.as_tensor(out.reshape(b, w, -1), dtype=x0.dtype)

@@ -1,0 +1,102 @@
+"""Dynamic objects during a rollout: resting, held (welded to a hand), or falling after release.
+
+Poses are free-joint qpos (7,) (position m, quaternion wxyz). A grasp stores the object's pose in
+the hand frame (``corpus.build.hand_transform``: wrist origin, x towards the knuckles) at the grasp
+frame; while held, pose(t) = H_hand(t) · G. A release hands the object to MuJoCo
+(``checks.metrics.drop_test`` with the humanoid out of the way, recorded at the output fps) from
+its pose and velocity at that frame, and it is where the simulation leaves it from then on."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hsi_sim.checks.metrics import DropResult, drop_test
+from hsi_sim.corpus.build import hand_transform
+from hsi_sim.rotations import quat_to_matrix
+from hsi_sim.scene import Scene
+
+
+def pose_to_matrix(pose: np.ndarray) -> np.ndarray:
+    m = np.eye(4)
+    m[:3, :3] = quat_to_matrix(np.asarray(pose[3:], np.float64))
+    m[:3, 3] = pose[:3]
+    return m
+
+
+def matrix_to_pose(m: np.ndarray) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+    x, y, z, w = Rotation.from_matrix(m[:3, :3]).as_quat()
+    return np.r_[m[:3, 3], w, x, y, z]
+
+
+@dataclass
+class Held:
+    name: str
+    hand: str  # left | right
+    grip: np.ndarray  # (4, 4) object pose in the hand frame
+    frame: int  # output frame of the grasp
+
+
+@dataclass
+class Release:
+    name: str
+    frame: int  # output frame of the release
+    drop: DropResult
+
+
+@dataclass
+class ObjectTracker:
+    """Object poses over the rollout's output frames (``fps``)."""
+
+    scene: Scene
+    fps: float
+    poses: dict[str, np.ndarray] = field(default_factory=dict)  # current pose per dynamic object
+    held: Held | None = None
+    grasps: list[Held] = field(default_factory=list)
+    releases: list[Release] = field(default_factory=list)
+
+    @classmethod
+    def start(cls, scene: Scene, fps: float) -> "ObjectTracker":
+        data = scene.make_data()
+        names = [o.name for o in scene.index.dynamic_objects]
+        adr = scene.object_qpos_index(names) if names else np.zeros((0, 7), np.int64)
+        return cls(scene, fps, {n: data.qpos[a].copy() for n, a in zip(names, adr)})
+
+    def grasp_point(self, name: str) -> np.ndarray:
+        """World position (3,) of the object's grasp site at its current pose (its origin without one)."""
+        obj = self.scene.object(name)
+        m = self.scene.model
+        site = next((a.site_id for a in obj.anchors if a.kind == "grasp"), None)
+        local = m.site_pos[site] if site is not None and m.site_bodyid[site] == obj.body_id else np.zeros(3)
+        pose = self.poses[name]
+        return quat_to_matrix(pose[3:]) @ local + pose[:3]
+
+    def grasp(self, name: str, hand: str, joints: np.ndarray, frame: int) -> None:
+        """Weld ``name`` to ``hand`` at the relative pose of output frame ``frame`` (joints (28, 3))."""
+        h = hand_transform(joints[None], hand)[0]
+        self.held = Held(name, hand, np.linalg.inv(h) @ pose_to_matrix(self.poses[name]), frame)
+        self.grasps.append(self.held)
+
+    def follow(self, joints: np.ndarray) -> np.ndarray | None:
+        """Poses (T, 7) of the held object for frames joints (T, 28, 3), updating its current pose."""
+        if self.held is None:
+            return None
+        hs = hand_transform(joints, self.held.hand)
+        poses = np.stack([matrix_to_pose(h @ self.held.grip) for h in hs])
+        self.poses[self.held.name] = poses[-1]
+        return poses
+
+    def release(self, frame: int, velocity: np.ndarray | None = None) -> Release | None:
+        """Let the held object go at output frame ``frame``; simulate it until it rests."""
+        if self.held is None:
+            return None
+        name = self.held.name
+        drop = drop_test(self.scene, name, self.poses[name], velocity, grid=self.scene.grid(),
+                         object_poses=dict(self.poses), record_fps=self.fps)
+        self.poses[name] = drop.qpos.copy()
+        rel = Release(name, frame, drop)
+        self.releases.append(rel)
+        self.held = None
+        return rel
