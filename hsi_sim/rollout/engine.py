@@ -54,6 +54,7 @@ class RolloutSettings:
     max_stage_s: float = 15.0
     guidance: bool = True
     lookahead_m: float = 1.5
+    max_windows: int | None = None  # overrides every stage's length guard (benchmarks)
 
 
 @dataclass
@@ -203,6 +204,8 @@ class RolloutEngine:
                 return res
             limit_s = 10.0 + 2.0 * float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
         max_windows = max(1, int(np.ceil(limit_s * self.cfg.fps / (self.cfg.frames - self.cfg.history))))
+        if s.max_windows is not None:
+            max_windows, limit_s = s.max_windows, s.max_windows * (self.cfg.frames - self.cfg.history) / self.cfg.fps
         progress, after_event = 0, None
         closest = np.inf
         for k in range(max_windows):

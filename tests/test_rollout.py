@@ -1,0 +1,117 @@
+"""Rollout: weld bookkeeping, the length guard, the episode record, interruption, end to end."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from hsi_sim import skeleton as sk
+from hsi_sim.corpus.build import hand_transform
+from hsi_sim.episode.record import load_episode, save_episode
+from hsi_sim.errors import UserError
+from hsi_sim.humanoid.shape import BodyShape
+from hsi_sim.model.config import PRESETS
+from hsi_sim.model.denoiser import MotionDenoiser
+from hsi_sim.model.generator import MotionGenerator
+from hsi_sim.model.stage_scheduler import StageScheduler
+from hsi_sim.model.text import text_encoder
+from hsi_sim.planner.stages import Stage
+from hsi_sim.rollout.engine import RolloutEngine, RolloutSettings, start_pose
+from hsi_sim.rollout.finish import finish
+from hsi_sim.rollout.objects import ObjectTracker
+from hsi_sim.rollout.policy import Policy
+from hsi_sim.scene import load_scene
+
+SCENE = "living_room_01"
+
+
+@pytest.fixture(scope="module")
+def scene():
+    s = load_scene(SCENE)
+    s.grid()
+    return s
+
+
+@pytest.fixture(scope="module")
+def tiny_policy():
+    torch.manual_seed(0)
+    g, s = PRESETS["tiny"]["generator"], PRESETS["tiny"]["scheduler"]
+    stats = {"mean": np.zeros((28, 3)), "std": np.full((28, 3), 0.3)}
+    pose = BodyShape.default().rest - BodyShape.default().rest[0] * (1, 1, 0)
+    return Policy(None, MotionGenerator(MotionDenoiser(g), stats, guide_steps=1), StageScheduler(s).eval(), stats,
+                  text_encoder("minilm"), pose)
+
+
+def _pose_at(xy, yaw=0.0):
+    rest = BodyShape.default().rest
+    return start_pose(rest - rest[0] * (1, 1, 0), np.asarray(xy), yaw)
+
+
+def test_weld_follows_the_hand_and_release_rests(scene):
+    tr = ObjectTracker.start(scene, 30.0)
+    cup = next(o.name for o in scene.index.dynamic_objects if o.category in ("cup", "mug"))
+    start_pose_cup = tr.poses[cup].copy()
+    grasp = tr.grasp_point(cup)
+    pose = _pose_at(grasp[:2] - (0.4, 0.0))
+    tr.grasp(cup, "right", pose, frame=10)
+    assert tr.held is not None and tr.held.name == cup and tr.held.frame == 10
+    # move the body 0.5 m up and 0.3 m along y: the cup moves rigidly with the hand
+    moved = np.stack([pose + np.array([0.0, 0.3 * t, 0.5 * t]) for t in np.linspace(0, 1, 5)])
+    poses = tr.follow(moved)
+    np.testing.assert_allclose(poses[0, :3], start_pose_cup[:3], atol=1e-9)
+    np.testing.assert_allclose(poses[-1, :3] - poses[0, :3], [0.0, 0.3, 0.5], atol=1e-9)
+    rel_first = np.linalg.inv(hand_transform(moved[:1], "right")[0])[:3, :3]
+    assert np.isfinite(rel_first).all()
+    # put it back on its table and let go: it comes to rest there, not in the floor
+    tr.poses[cup] = start_pose_cup + np.r_[0, 0, 0.02, 0, 0, 0, 0]
+    rel = tr.release(frame=20)
+    assert tr.held is None and rel.frame == 20 and rel.drop.came_to_rest and not rel.drop.fell_through
+    assert rel.drop.path is not None and len(rel.drop.path) >= 2
+    assert abs(tr.poses[cup][2] - start_pose_cup[2]) < 0.03
+
+
+def test_length_guard_stops_a_stage_that_never_ends(scene, tiny_policy):
+    engine = RolloutEngine(scene, tiny_policy, RolloutSettings(seed=0, max_stage_s=2.0))
+    nav = scene.walkable(0.25)
+    state = engine.begin(_pose_at(nav.nearest_walkable(np.array([0.0, 0.0]), 3.0)))
+    tiny_policy.scheduler.head.bias.data.fill_(-50.0)  # p(end) ~ 0: the stage never ends by itself
+    try:
+        engine.run(state, [Stage("hand_held", "wave_right_hand", "wave your right hand", need_scene=False),
+                           Stage("hand_held", "bow", "bow")])
+    finally:
+        tiny_policy.scheduler.head.bias.data.zero_()
+    assert len(state.stages) == 1  # the failed stage skips the rest
+    r = state.stages[0]
+    assert not r.success and "length guard" in r.reason and r.windows == 2  # ceil(2 s * 10 / 14)
+    assert len(state.joints) == 1 + 2 * 42 and len(state.object_poses) == len(state.joints)
+
+
+def test_start_inside_furniture_is_refused(scene, tiny_policy):
+    engine = RolloutEngine(scene, tiny_policy)
+    sofa = next(o for o in scene.index.objects.values() if o.category == "sofa")
+    centre = 0.5 * (sofa.aabb[0] + sofa.aabb[1])
+    with pytest.raises(UserError, match="inside furniture"):
+        engine.begin(_pose_at(centre[:2]))
+
+
+def test_episode_round_trip_and_check(scene, tiny_policy, tmp_path):
+    from hsi_sim.checks.trajectory import run_checks
+    engine = RolloutEngine(scene, tiny_policy, RolloutSettings(seed=1, max_windows=1))
+    nav = scene.walkable(0.25)
+    state = engine.begin(_pose_at(nav.nearest_walkable(np.array([0.0, 0.0]), 3.0)))
+    engine.run(state, [Stage("hand_held", "bow", "bow", need_scene=False)])
+    ep = finish(scene, state, {"scene": scene.name, "stages": [r.as_json() for r in state.stages]}, checks=False)
+    npz, js = save_episode(tmp_path / "ep", ep)
+    assert not list((tmp_path / "ep").glob(".*partial*"))
+    back = load_episode(tmp_path / "ep")
+    np.testing.assert_array_equal(back.joints, ep.joints.astype(np.float32))
+    np.testing.assert_array_equal(back.qpos, ep.qpos)
+    assert back.meta == json.loads(json.dumps(ep.meta)) and back.stage.tolist() == ep.stage.tolist()
+    assert back.frames == 43 and (back.stage[1:] == 0).all() and back.stage[0] == -1
+    report = run_checks(npz)  # an episode is a trajectory file of `hsi-sim check`
+    assert report["frames"] == 43
+    with pytest.raises(UserError, match="holds no episode"):
+        load_episode(tmp_path / "nothing")
