@@ -28,6 +28,7 @@ class Stage:
     anchor: str | None = None  # anchor kind used: sit | lie | grasp | place
     support: str | None = None  # release: the furniture the object is put on
     need_scene: bool = True
+    anchor_site: str | None = None  # the anchor's site name ("sofa_0:sit_1"): its exact pose for the rollout
 
     def __post_init__(self) -> None:
         if self.kind not in STAGES:
@@ -39,7 +40,7 @@ class Stage:
 
     def as_json(self) -> dict:
         out = {k: getattr(self, k) for k in ("kind", "motion_type", "text", "target", "hand", "anchor", "support",
-                                              "need_scene")}
+                                              "need_scene", "anchor_site")}
         out["pelvis_goal"] = None if self.pelvis_goal is None else [float(v) for v in self.pelvis_goal]
         out["hand_goal"] = None if self.hand_goal is None else [float(v) for v in self.hand_goal]
         return out
@@ -59,8 +60,12 @@ class CharacterState:
 
 @dataclass
 class Plan:
+    """The stages for one instruction, and the character's expected state after the last one
+    (``final_state``: posture, held object, position), from which a next instruction plans."""
+
     instruction: str
     stages: list[Stage] = field(default_factory=list)
+    final_state: CharacterState | None = None
 
     def as_json(self) -> dict:
         return {"instruction": self.instruction, "stages": [s.as_json() for s in self.stages]}
