@@ -11,7 +11,8 @@ between the 10 fps frames); the stage scheduler gives p(stage ends).
 Stage ends and success:
 - locomotion: the pelvis within ``arrive_m`` of the goal, or p ≥ threshold within 2 · ``arrive_m``;
 - reach: a grasp — the hand's index knuckle at its closest to the grasp point, closer than
-  ``grasp_m`` — then p ≥ threshold or one more window; the weld switches on at that frame;
+  ``grasp_m`` — then p ≥ threshold or one more window; the weld switches on at that frame (a reach
+  for furniture, no object: the closest approach closer than ``grasp_m``, the hand moving away);
 - release: the held object at its closest to the place point (closer than ``place_m``) — the
   weld switches off there and MuJoCo takes the object until it rests; then p ≥ threshold or one
   more window (the stage fails, and the object is let go, if it ends without reaching the place);
@@ -42,6 +43,7 @@ from hsi_sim.scene import Scene
 
 OUT_FPS = 30.0
 FINGER = {"left": sk.INDEX["left_index1"], "right": sk.INDEX["right_index1"]}
+REACHED_M = 0.20  # the paper's "time used" threshold for reaching
 
 
 @dataclass
@@ -55,6 +57,8 @@ class RolloutSettings:
     guidance: bool = True
     lookahead_m: float = 1.5
     max_windows: int | None = None  # overrides every stage's length guard (benchmarks)
+    hold_windows: int = 1  # windows the last stage of an episode goes on after it ended (it settles there)
+    straight_line: bool = False  # locomotion heads straight for the goal, no path (the scene-blind baseline)
 
 
 @dataclass
@@ -69,14 +73,19 @@ class StageResult:
     grasp_frame: int | None = None
     release_frame: int | None = None
     closest_m: float | None = None  # reach / release: closest hand (object) distance to the goal
+    contact_frame: int | None = None  # reach without a grasp: the frame of the closest approach
+    reached_frame: int | None = None  # reach without a grasp: first frame within REACHED_M of the goal
     seconds: float = 0.0
+    progress: int = 0  # the progress frame number the next window of this stage would get
+    held_windows: int = 0  # windows generated after the stage ended (``RolloutEngine.hold``)
 
     def as_json(self) -> dict:
         return {**self.stage.as_json(), "start_frame": self.start, "end_frame": self.end, "windows": self.windows,
                 "success": self.success, "reason": self.reason, "end_probability": round(self.end_probability, 4),
                 "grasp_frame": self.grasp_frame, "release_frame": self.release_frame,
                 "closest_m": None if self.closest_m is None else round(self.closest_m, 4),
-                "seconds": round(self.seconds, 3)}
+                "contact_frame": self.contact_frame, "reached_frame": self.reached_frame,
+                "held_windows": self.held_windows, "seconds": round(self.seconds, 3)}
 
 
 @dataclass
@@ -198,7 +207,8 @@ class RolloutEngine:
                 raise UserError(f"locomotion stage {stage.text!r} has no goal")
             here = state.joints10[-1][sk.PELVIS, :2]
             try:
-                path = self.nav.shortest_path(here, stage.pelvis_goal, snap=0.6)
+                path = (np.stack([here, stage.pelvis_goal]) if s.straight_line
+                        else self.nav.shortest_path(here, stage.pelvis_goal, snap=0.6))
             except UserError as e:
                 res.reason, res.end = f"no path: {e}", len(state.joints) - 1
                 return res
@@ -210,7 +220,7 @@ class RolloutEngine:
         closest = np.inf
         for k in range(max_windows):
             pelvis = state.joints10[-1][sk.PELVIS, :2]
-            subgoal = self.nav.subgoal(pelvis, path, s.lookahead_m) if path is not None else None
+            subgoal = None if path is None else path[-1] if s.straight_line else self.nav.subgoal(pelvis, path, s.lookahead_m)
             new10, p = self._window(state, stage, text, progress, subgoal)
             res.windows, res.end_probability = k + 1, p
             progress += (self.cfg.frames - self.cfg.history) * self.step
@@ -233,7 +243,9 @@ class RolloutEngine:
                     break
             elif stage.kind in ("reach", "release"):
                 if after_event is not None and (end or k > after_event):
-                    res.success, res.reason = True, "grasped" if stage.kind == "reach" else "placed"
+                    res.success = True
+                    res.reason = ("placed" if stage.kind == "release" else "grasped" if res.grasp_frame is not None
+                                  else f"reached ({res.closest_m:.3f} m)")
                     break
                 if end and after_event is None and k >= 1:
                     res.reason = f"ended without {'a grasp' if stage.kind == 'reach' else 'reaching the place'}"
@@ -246,9 +258,22 @@ class RolloutEngine:
         if stage.kind == "release" and self.objects.held is not None and res.release_frame is None:
             self.objects.release(len(state.joints) - 1)  # let go anyway: the object falls where it is
             res.release_frame = len(state.joints) - 1
-        res.end = len(state.joints)
+        res.end, res.progress = len(state.joints), progress
         res.seconds = time.perf_counter() - t_start
         return res
+
+    def hold(self, state: RolloutState, res: StageResult, windows: int) -> None:
+        """Go on with an ended stage for ``windows`` windows (same text, goal and progress count), so an
+        episode ends settled in its last stage (seated, lying, holding) rather than on its first frame."""
+        text = self.policy.text.encode([res.stage.text])[0]
+        for _ in range(windows):
+            new10, p = self._window(state, res.stage, text, res.progress, None)
+            fine = self._append(state, new10)
+            self._objects(state, res.stage, fine, len(state.joints), res)
+            state.joints.extend(fine)
+            res.progress += (self.cfg.frames - self.cfg.history) * self.step
+            res.held_windows += 1
+        res.end = len(state.joints)
 
     def _interaction_success(self, stage: Stage, pose: np.ndarray) -> tuple[bool, str]:
         h = float(pose[sk.PELVIS, 2])
@@ -267,6 +292,18 @@ class RolloutEngine:
         tr = self.objects
         event = False
         poses = [dict(tr.poses) for _ in fine]
+        if stage.kind == "reach" and stage.target not in tr.poses and stage.hand_goal is not None:
+            # a reach without a grasp (touch furniture): the event is the closest approach to the goal
+            d = np.linalg.norm(fine[:, FINGER[stage.hand or "right"]] - stage.hand_goal, axis=1)
+            i = int(np.argmin(d))
+            if res.closest_m is None or d[i] < res.closest_m:
+                res.closest_m, res.contact_frame = float(d[i]), first + i
+            within = np.flatnonzero(d < REACHED_M)
+            if res.reached_frame is None and len(within):
+                res.reached_frame = first + int(within[0])
+            event = res.closest_m < self.settings.grasp_m and d[-1] > res.closest_m + 0.01
+            state.object_poses.extend(poses)
+            return event
         if stage.kind == "reach" and stage.target in tr.poses and tr.held is None and res.grasp_frame is None:
             hand = stage.hand or "right"
             d = np.linalg.norm(fine[:, FINGER[hand]] - tr.grasp_point(stage.target), axis=1)

@@ -80,7 +80,7 @@ def run_episode(scene_ref: str, instructions: list[Instruction], out: str | Path
     interrupted = False
     try:
         for k, ins in enumerate(instructions):
-            plan = first_plan if k == 0 else planner.plan(ins.text, char, ins.goal)
+            plan = first_plan if k == 0 else planner.plan(ins.text, char, ins.goal, object_poses=engine.objects.poses)
             meta["plans"].append(plan.as_json())
             before = len(state.stages)
             engine.run(state, plan.stages, progress=on_stage)
@@ -90,6 +90,9 @@ def run_episode(scene_ref: str, instructions: list[Instruction], out: str | Path
             char = plan.final_state
             last = state.joints[-1]
             char.pelvis_xy, char.heading = last[sk.PELVIS, :2].copy(), float(sk.heading(last))
+        last_stage = state.stages[-1] if state.stages else None
+        if last_stage is not None and last_stage.success and last_stage.stage.kind != "locomotion":
+            engine.hold(state, last_stage, engine.settings.hold_windows)
     except KeyboardInterrupt:
         interrupted = True
     t_gen = time.perf_counter() - t_gen
