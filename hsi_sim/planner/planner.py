@@ -52,7 +52,6 @@ from hsi_sim.planner.stages import CharacterState, Plan, Stage
 from hsi_sim.rotations import quat_to_matrix
 from hsi_sim.scene import Scene
 from hsi_sim.scene.loader import Anchor, SceneObject
-from hsi_sim.scene.navigation import WalkableMap
 
 SEAT_FRONT = 0.6  # m in front of a sit anchor where the walk ends (SequenceBuilder.sit)
 SEAT_AROUND = (0.4, 0.9)  # m from a sit anchor when its front is blocked
