@@ -27,11 +27,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, required=True, help="output folder")
 
 
-def stage_printer(stream=sys.stdout):
+def stage_printer(stream=None):
     def show(r) -> None:
         mark = "ok " if r.success else "FAIL"
         print(f"  [{mark}] {r.stage.kind:<17} {r.stage.text!r}: {r.windows} windows, "
-              f"{(r.end - r.start) / 30:.1f} s of motion ({r.reason})", file=stream, flush=True)
+              f"{(r.end - r.start) / 30:.1f} s of motion ({r.reason})", file=stream or sys.stdout, flush=True)
     return show
 
 

@@ -27,6 +27,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("episode", type=Path, help="episode YAML file")
     p.add_argument("--out", type=Path, default=None, help="output folder (default out/<file name>)")
     p.add_argument("--video", action="store_true", help="render OUT/episode.mp4 (also `video: true` in the file)")
+    p.add_argument("--policy", default=None, help="policy folder (overrides the file's `policy:`)")
     p.add_argument("--no-checks", action="store_true")
 
 
@@ -75,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
     for k, s in enumerate(spec["steps"]):
         print(f"step {k + 1}: {s.text}")
     try:
-        ep = run_episode(spec["scene"], spec["steps"], out, spec["policy"],
+        ep = run_episode(spec["scene"], spec["steps"], out, args.policy or spec["policy"],
                          tuple(spec["start"]) if spec["start"] else None, spec["seed"], None,
                          args.video or spec["video"], on_stage=stage_printer(), checks=not args.no_checks)
     except KeyboardInterrupt:

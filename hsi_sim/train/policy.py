@@ -81,6 +81,7 @@ def train_policy(kind: str, corpus: str | os.PathLike, eval_corpus: str | os.Pat
             "machine": f"{platform.machine()}, {os.cpu_count()} CPU cores"
                        + (f", {torch.cuda.get_device_name(0)}" if torch.cuda.is_available() else ""),
             "torch": torch.__version__, "cache_seconds": round(time.time() - t0, 1)}
+    out.mkdir(parents=True, exist_ok=True)
     if not (out / START_POSE).is_file():
         write_start_pose(Corpus.load(corpus), out)
     train_batches = WindowBatches(train_data, stats, mirror=tcfg.mirror)
