@@ -26,7 +26,8 @@ def assert_one_line_error(code, err, *words):
 
 
 def test_help_of_every_subcommand():
-    for cmd in ("info", "bench", "demo", "retarget", "navigate", "check", "scenes"):
+    for cmd in ("info", "bench", "demo", "compose", "retarget", "navigate", "check", "scenes", "corpus", "train",
+                "preview", "rollout", "run"):
         out = subprocess.run([sys.executable, "-m", "hsi_sim.cli.main", cmd, "--help"], capture_output=True, text=True)
         assert out.returncode == 0 and "usage: hsi-sim " + cmd in out.stdout
 
@@ -84,7 +85,7 @@ def test_unwritable_output(tmp_path, capsys, fk_motion):
     assert_one_line_error(code, err, "not writable")
     blocker = tmp_path / "file"
     blocker.write_text("x")
-    code, _, err = run_cli(capsys, "demo", "--out", str(blocker / "sub"), "--seconds", "0.2")
+    code, _, err = run_cli(capsys, "compose", "--out", str(blocker / "sub"), "--seconds", "0.2")
     assert_one_line_error(code, err, "cannot write", "--out")
 
 
@@ -99,15 +100,15 @@ def test_no_opengl_backend_is_one_line(monkeypatch, tmp_path, capsys):
     assert_one_line_error(code, err, "OpenGL", "libegl1", "MUJOCO_GL")
 
 
-def test_demo_without_motion_data(tmp_path, capsys, monkeypatch):
+def test_compose_without_motion_data(tmp_path, capsys, monkeypatch):
     monkeypatch.setenv("HSI_SIM_MOCAP", str(tmp_path / "missing"))
-    code, _, err = run_cli(capsys, "demo", "--out", str(tmp_path / "d"))
+    code, _, err = run_cli(capsys, "compose", "--out", str(tmp_path / "d"))
     assert_one_line_error(code, err, "HSI_SIM_MOCAP")
 
 
 @pytest.mark.skipif(mocap_root() is None, reason="motion data not found (HSI_SIM_MOCAP)")
-def test_demo_writes_video_pictures_and_report(tmp_path):
-    out = subprocess.run([sys.executable, "-m", "hsi_sim.cli.main", "demo", "--out", str(tmp_path), "--seconds", "5",
+def test_compose_writes_video_pictures_and_report(tmp_path):
+    out = subprocess.run([sys.executable, "-m", "hsi_sim.cli.main", "compose", "--out", str(tmp_path), "--seconds", "5",
                           "--width", "160", "--height", "120"], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     import imageio.v3 as iio
