@@ -115,3 +115,12 @@ def test_episode_round_trip_and_check(scene, tiny_policy, tmp_path):
     assert report["frames"] == 43
     with pytest.raises(UserError, match="holds no episode"):
         load_episode(tmp_path / "nothing")
+
+
+def test_remaining_path_length():
+    from hsi_sim.scene.navigation import remaining_length
+    path = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 3.0]])
+    assert remaining_length(np.array([0.0, 0.0]), path) == pytest.approx(5.0)
+    assert remaining_length(np.array([1.0, 0.4]), path) == pytest.approx(4.0)
+    assert remaining_length(np.array([2.3, 2.0]), path) == pytest.approx(1.0)
+    assert remaining_length(np.array([5.0, 5.0]), path) == pytest.approx(0.0)

@@ -3,7 +3,10 @@
 Per window (DESIGN.md's data flow): the canonical frame of the last 2 generated frames (10 fps);
 the dual voxels there with the dynamic objects at their current poses; the stage's text with the
 progress frame number (42 more per window); the stage goal in the canonical frame (locomotion: the
-direction to a sub-goal on the walkable map's shortest path, length min(distance, 0.8 m)); the
+direction to the stage's goal, length min(distance, 0.8 m), as in the corpus's windows; with
+``subgoals`` the direction to a sub-goal on the walkable map's shortest path instead, its length
+min(path length left, 0.8 m) — measured worse with the default policy, whose training windows
+carry the stage goal, see docs/results.md); the
 generator samples the window (history kept exactly, hand-penetration guidance in the last
 denoising steps); its 14 new frames are appended and upsampled to the output's 30 fps (linear
 between the 10 fps frames); the stage scheduler gives p(stage ends).
@@ -40,6 +43,7 @@ from hsi_sim.rollout.guidance import HandGuidance
 from hsi_sim.rollout.objects import ObjectTracker
 from hsi_sim.rollout.policy import Policy
 from hsi_sim.scene import Scene
+from hsi_sim.scene.navigation import remaining_length
 
 OUT_FPS = 30.0
 FINGER = {"left": sk.INDEX["left_index1"], "right": sk.INDEX["right_index1"]}
@@ -59,6 +63,7 @@ class RolloutSettings:
     max_windows: int | None = None  # overrides every stage's length guard (benchmarks)
     hold_windows: int = 1  # windows the last stage of an episode goes on after it ended (it settles there)
     straight_line: bool = False  # locomotion heads straight for the goal, no path (the scene-blind baseline)
+    subgoals: bool = False  # steer locomotion by path sub-goals instead of the stage goal (see the docstring)
 
 
 @dataclass
@@ -220,7 +225,7 @@ class RolloutEngine:
         closest = np.inf
         for k in range(max_windows):
             pelvis = state.joints10[-1][sk.PELVIS, :2]
-            subgoal = None if path is None else path[-1] if s.straight_line else self.nav.subgoal(pelvis, path, s.lookahead_m)
+            subgoal = None if path is None else self._steer(pelvis, path) if s.subgoals else path[-1]
             new10, p = self._window(state, stage, text, progress, subgoal)
             res.windows, res.end_probability = k + 1, p
             progress += (self.cfg.frames - self.cfg.history) * self.step
@@ -274,6 +279,17 @@ class RolloutEngine:
             res.progress += (self.cfg.frames - self.cfg.history) * self.step
             res.held_windows += 1
         res.end = len(state.joints)
+
+    def _steer(self, pelvis: np.ndarray, path: np.ndarray) -> np.ndarray:
+        """The locomotion goal for this window: towards the path's sub-goal (``WalkableMap.subgoal``,
+        ``lookahead_m``), as far as the path still goes (capped at 0.8 m by the goal encoding), so the
+        length keeps its training meaning, the distance left to walk, while the direction follows the path."""
+        sub = self.nav.subgoal(pelvis, path, self.settings.lookahead_m)
+        d = sub - pelvis
+        n = float(np.linalg.norm(d))
+        if n < 1e-6:
+            return sub
+        return pelvis + d / n * min(remaining_length(pelvis, path), LOCOMOTION_LOOKAHEAD)
 
     def _interaction_success(self, stage: Stage, pose: np.ndarray) -> tuple[bool, str]:
         h = float(pose[sk.PELVIS, 2])

@@ -179,6 +179,20 @@ class WalkableMap:
         return pairs
 
 
+def remaining_length(position: np.ndarray, path: np.ndarray) -> float:
+    """Length (m) of ``path`` (K, 2) from the point of it nearest to ``position`` (2,) to its end."""
+    p, path = np.asarray(position, np.float64)[:2], np.asarray(path, np.float64)
+    if len(path) < 2:
+        return float(np.linalg.norm(path[-1] - p)) if len(path) else 0.0
+    a, b = path[:-1], path[1:]
+    ab = b - a
+    t = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12), 0.0, 1.0)
+    foot = a + t[:, None] * ab
+    k = int(np.argmin(np.linalg.norm(foot - p, axis=1)))
+    seg = np.linalg.norm(ab, axis=1)
+    return float((1 - t[k]) * seg[k] + seg[k + 1:].sum())
+
+
 def _densify(pts: np.ndarray, step: float) -> np.ndarray:
     out = [pts[0]]
     for a, b in zip(pts[:-1], pts[1:]):
