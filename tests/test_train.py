@@ -190,3 +190,20 @@ def test_cli_train_tiny_and_errors(corpus_dir, tmp_path, monkeypatch, capsys):
     assert main(args[:-4] + ["--config", str(bad)]) == 2
     assert "unknown GeneratorConfig field(s) layerz" in capsys.readouterr().err
     _ = sk
+
+
+def test_torchrun_two_processes(corpus_dir, tmp_path):
+    """DistributedDataParallel on the CPU (gloo): two processes train one tiny policy."""
+    import os
+    import shutil
+    import subprocess
+    import sys
+    torchrun = shutil.which("torchrun", path=os.path.dirname(sys.executable))
+    assert torchrun is not None
+    env = {**os.environ, "HSI_SIM_CACHE": str(tmp_path / "cache"), "OMP_NUM_THREADS": "1"}
+    r = subprocess.run([torchrun, "--standalone", "--nproc_per_node", "2", "-m", "hsi_sim.cli.main", "train",
+                        "generator", "--corpus", str(corpus_dir), "--eval-corpus", str(corpus_dir), "--out",
+                        str(tmp_path / "pol"), "--preset", "tiny", "--steps", "4", "--workers", "1"],
+                       capture_output=True, text=True, timeout=600, env=env)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert json.loads((tmp_path / "pol" / "generator.json").read_text())["info"]["step"] == 4

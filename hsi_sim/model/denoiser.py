@@ -57,7 +57,11 @@ class MotionDenoiser(nn.Module):
                          cond["has_pelvis_goal"])
         return torch.stack([text, scene, goal], dim=1)
 
-    def forward(self, x_t: torch.Tensor, t: torch.Tensor, tokens: torch.Tensor) -> torch.Tensor:
+    def forward(self, x_t: torch.Tensor, t: torch.Tensor, tokens: torch.Tensor | dict) -> torch.Tensor:
+        """``tokens``: :meth:`condition_tokens` output, or the condition dict itself (computed here, so
+        one forward call holds every parameter, as DistributedDataParallel wants)."""
+        if isinstance(tokens, dict):
+            tokens = self.condition_tokens(tokens)
         time = self.time(sinusoid(t, self.cfg.width))[:, None]
         motion = self.motion_in(x_t) + self.given(self.given_index)[None]
         h = torch.cat([time, tokens, motion], dim=1) + self.pos

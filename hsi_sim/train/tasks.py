@@ -51,7 +51,7 @@ class GeneratorTask:
         x0 = batch["motion"]
         x_t = self.schedule.q_sample(x0, t, noise)
         x_t[:, :h] = x0[:, :h]
-        pred = model(x_t, t, model.condition_tokens({**batch, "drop_text": drop}))
+        pred = model(x_t, t, {**batch, "drop_text": drop})
         loss = F.mse_loss(pred[:, h:], x0[:, h:])
         if self.velocity_loss > 0:
             loss = loss + self.velocity_loss * F.mse_loss(pred[:, h:] - pred[:, h - 1:-1], x0[:, h:] - x0[:, h - 1:-1])
