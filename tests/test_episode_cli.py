@@ -51,6 +51,9 @@ def test_rollout_cli_end_to_end(policy, tmp_path, capsys):
     assert len(meta["stages"]) >= 1 and "checks" in meta and meta["interrupted"] is False
     assert ep.frames == meta["timings"]["frames"] and ep.qpos.shape == (ep.frames, 91)
     assert meta["timings"]["frames_per_s"] > 0 and np.isfinite(ep.joints).all()
+    from viewer.play import main as viewer_main
+    assert viewer_main([str(out), "--check"]) == 0  # the episode plays in its scene
+    assert f"{ep.frames} frames" in capsys.readouterr().out
 
 
 def test_run_yaml_several_instructions(policy, tmp_path, capsys):

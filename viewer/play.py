@@ -1,6 +1,9 @@
-"""Play a retargeted trajectory (``hsi-sim retarget ... --out FILE.npz``) in MuJoCo's viewer.
+"""Play a retargeted trajectory or an episode in MuJoCo's viewer.
 
-    python -m viewer FILE.npz [--speed 1.0] [--loop]
+    python -m viewer FILE.npz|EPISODE_DIR [--speed 1.0] [--loop]
+
+``FILE.npz`` from ``hsi-sim retarget`` plays in a plain room; an episode (``hsi-sim rollout`` /
+``run`` / ``demo`` output folder, or its ``episode.npz``) plays in its scene with the objects it moved.
 
 Needs a display (the interactive viewer opens a window); ``--check`` only builds the scene and
 reports, for headless machines and tests. Space pauses (MuJoCo's viewer keys apply).
@@ -23,7 +26,9 @@ from hsi_sim.scene.room import HUMANOID_PREFIX, room_with_humanoid
 
 
 def load_trajectory(path: Path):
-    """(model, scene qpos (T, nq), fps) for a saved retargeting result."""
+    """(model, scene qpos (T, nq), fps) for a saved retargeting result or episode."""
+    if path.is_dir():
+        path = path / "episode.npz"
     if not path.is_file():
         raise SystemExit(f"viewer: error: {path} not found; make one with hsi-sim retarget ... --out {path}")
     with np.load(path, allow_pickle=False) as data:
@@ -32,6 +37,21 @@ def load_trajectory(path: Path):
             raise SystemExit(f"viewer: error: {path} lacks {', '.join(sorted(missing))}; is it from hsi-sim retarget?")
         own_qpos, rest = data["qpos"], data["rest"]
         fps = float(data["fps"]) if "fps" in data.files else 30.0
+        scene_ref = str(data["scene"]) if "scene" in data.files else None
+        names = [str(n) for n in data["object_names"]] if "object_names" in data.files else []
+        objects = data["object_qpos"] if names else None
+    if scene_ref is not None:  # an episode: its own scene and the objects it moved
+        from hsi_sim.errors import UserError
+        from hsi_sim.scene import load_scene
+        try:
+            scene = load_scene(scene_ref, shape=BodyShape(rest))
+        except UserError as e:
+            raise SystemExit(f"viewer: error: {e}") from None
+        qpos = np.repeat(scene.make_data().qpos[None], len(own_qpos), axis=0)
+        qpos[:, scene.qpos_index] = own_qpos
+        if names:
+            qpos[:, scene.object_qpos_index(names)] = objects
+        return scene.model, qpos, fps
     humanoid = Humanoid(BodyShape(rest))
     reach = np.abs(own_qpos[:, :2]).max(axis=0)
     model, _ = room_with_humanoid(humanoid.shape, size=(max(6.0, 2 * reach[0] + 2), max(5.0, 2 * reach[1] + 2)))
