@@ -8,11 +8,12 @@ direction to the stage's goal, length min(distance, 0.8 m), as in the corpus's w
 min(path length left, 0.8 m) — measured worse with the default policy, whose training windows
 carry the stage goal, see docs/results.md); the
 generator samples the window (history kept exactly, hand-penetration guidance in the last
-denoising steps); its 14 new frames are appended and upsampled to the output's 30 fps (linear
+denoising steps, and for reach / release the predicted hand pulled onto its target there,
+``guidance.ReachGuidance``); its 14 new frames are appended and upsampled to the output's 30 fps (linear
 between the 10 fps frames); the stage scheduler gives p(stage ends).
 
 Stage ends and success:
-- locomotion: the pelvis within ``arrive_m`` of the goal, or p ≥ threshold within 2 · ``arrive_m``;
+- locomotion: the pelvis within ``arrive_m`` of the goal, or p ≥ threshold within 1.5 · ``arrive_m``;
 - reach: a grasp — the hand's index knuckle at its closest to the grasp point, closer than
   ``grasp_m`` — then p ≥ threshold or one more window; the weld switches on at that frame (a reach
   for furniture, no object: the closest approach closer than ``grasp_m``, the hand moving away);
@@ -39,7 +40,7 @@ from hsi_sim.conditions.voxels import LOCOMOTION, LOCOMOTION_LOOKAHEAD, DynamicS
 from hsi_sim.corpus.format import STAGES
 from hsi_sim.errors import UserError
 from hsi_sim.planner.stages import Stage
-from hsi_sim.rollout.guidance import HandGuidance
+from hsi_sim.rollout.guidance import HandGuidance, ReachGuidance, compose
 from hsi_sim.rollout.objects import ObjectTracker
 from hsi_sim.rollout.policy import Policy
 from hsi_sim.scene import Scene
@@ -64,6 +65,7 @@ class RolloutSettings:
     hold_windows: int = 1  # windows the last stage of an episode goes on after it ended (it settles there)
     straight_line: bool = False  # locomotion heads straight for the goal, no path (the scene-blind baseline)
     subgoals: bool = False  # steer locomotion by path sub-goals instead of the stage goal (see the docstring)
+    reach_guidance: bool = True  # pull the predicted hand onto reach / release targets (guidance.ReachGuidance)
 
 
 @dataclass
@@ -125,6 +127,8 @@ class RolloutEngine:
         g = policy.generator
         self.guidance = HandGuidance(self.grid, scene.index.bounds, g.mean.numpy(), g.std.numpy()) \
             if settings.guidance and g.sampler.guide_steps > 0 else None
+        self.reach = ReachGuidance(g.mean.numpy(), g.std.numpy(), history=self.cfg.history) \
+            if settings.reach_guidance and g.sampler.guide_steps > 0 else None
         self.generator = torch.Generator().manual_seed(settings.seed)
         self.step = int(round(OUT_FPS / self.cfg.fps))
 
@@ -164,6 +168,7 @@ class RolloutEngine:
         """Sample one window; returns (its 14 new frames (14, 28, 3) world, p(stage ends))."""
         t0 = time.perf_counter()
         hist = np.stack(state.joints10[-self.cfg.history:])
+        self._last_joints = state.joints[-1]
         origin, yaw = sk.canonical_transform(hist[None])
         origin, yaw = origin[0], float(yaw[0])
         hand, has_hand, pelvis, has_pelvis = self._goal_inputs(stage, origin, yaw, subgoal)
@@ -178,7 +183,10 @@ class RolloutEngine:
                 "has_hand_goal": b(has_hand, torch.bool), "pelvis_goal": b(pelvis),
                 "has_pelvis_goal": b(has_pelvis, torch.bool), "need_scene": b(stage.need_scene, torch.bool)}
         t1 = time.perf_counter()
-        guide = self.guidance.frame(origin, yaw) if self.guidance is not None else None
+        reach = None
+        if self.reach is not None and stage.kind in ("reach", "release") and stage.hand_goal is not None:
+            reach = self.reach.frame(origin, yaw, self._hand_target(stage), stage.hand or "right")
+        guide = compose(self.guidance.frame(origin, yaw) if self.guidance is not None else None, reach)
         canon_hist = sk.to_frame(hist[None], origin[None], np.array([yaw]))
         window = self.policy.generator.sample(canon_hist, cond, self.generator, guide)[0].astype(np.float64)
         t2 = time.perf_counter()
@@ -189,6 +197,17 @@ class RolloutEngine:
         state.timings["scheduler_s"] += t3 - t2
         new = sk.from_frame(window[None], origin[None], np.array([yaw]))[0, self.cfg.history:]
         return new, p
+
+    def _hand_target(self, stage: Stage) -> np.ndarray | None:
+        """Where the index knuckle should go: the grasp point (reach, before the grasp), or the place
+        point shifted by the knuckle's offset from the held object (release); None once done."""
+        tr = self.objects
+        if stage.kind == "reach":
+            return None if tr.held is not None else stage.hand_goal
+        if tr.held is None:
+            return None
+        last = self._last_joints
+        return stage.hand_goal + (last[FINGER[tr.held.hand]] - tr.poses[tr.held.name][:3])
 
     def _append(self, state: RolloutState, new10: np.ndarray) -> np.ndarray:
         """Append 10 fps frames and their 30 fps upsampling; returns the new output frames (K, 28, 3)."""
@@ -243,7 +262,7 @@ class RolloutEngine:
             last = state.joints[-1]
             if stage.kind == LOCOMOTION:
                 dist = float(np.linalg.norm(last[sk.PELVIS, :2] - stage.pelvis_goal))
-                if dist < s.arrive_m or (end and dist < 2 * s.arrive_m):
+                if dist < s.arrive_m or (end and dist < 1.5 * s.arrive_m):
                     res.success, res.reason = True, f"arrived ({dist:.2f} m from the goal)"
                     break
             elif stage.kind in ("reach", "release"):

@@ -59,3 +59,63 @@ class HandGuidance:
         motion[:, :, HAND_JOINTS] = back.reshape(b, w, len(HAND_JOINTS), 3)
         out = (motion - self.mean) / self.std
         return torch.as_tensor(out.reshape(b, w, -1), dtype=x0.dtype)
+
+
+HAND_CHAINS = {side: tuple(sk.INDEX[f"{side}_{n}"] for n in ("wrist", "index1", "ring1"))
+               + tuple(j for j, name in enumerate(sk.NAMES) if name.startswith(f"{side}_") and "finger" in name)
+               for side in ("left", "right")}
+
+
+class ReachGuidance:
+    """Goal guidance for reach and release stages, in the last denoising steps.
+
+    With the predicted index knuckle's closest approach to the ``target`` (world, m) at frame k*
+    and distance d* ≤ ``radius``, the hand joints of frame k are moved by w_k (target − p_k*),
+    w_k = exp(−((k − k*) / σ)²) (σ = ``sigma`` frames, w = 1 after k* while the stage holds the
+    contact), so the predicted reach ends on the target; the IK bends the arm to the moved hand.
+    A prediction that does not come within ``radius`` is left alone (the stage decides)."""
+
+    def __init__(self, mean: np.ndarray, std: np.ndarray, radius: float = 0.35, sigma: float = 2.0,
+                 history: int = 2) -> None:
+        self.mean, self.std = np.asarray(mean, np.float32), np.asarray(std, np.float32)
+        self.radius, self.sigma, self.history = float(radius), float(sigma), int(history)
+        self.origin, self.yaw, self.target, self.hand = np.zeros(3), 0.0, None, "right"
+
+    def frame(self, origin: np.ndarray, yaw: float, target: np.ndarray | None, hand: str) -> "ReachGuidance":
+        self.origin, self.yaw, self.hand = np.asarray(origin, np.float64), float(yaw), hand
+        self.target = None if target is None else sk.to_frame(np.asarray(target, np.float64)[None, None],
+                                                              self.origin, self.yaw)[0, 0]
+        return self
+
+    def __call__(self, x0: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
+        if self.target is None:
+            return x0
+        b, w, _ = x0.shape
+        motion = x0.detach().numpy().reshape(b, w, sk.NUM_JOINTS, 3) * self.std + self.mean
+        finger = motion[:, self.history:, sk.INDEX[f"{self.hand}_index1"]]  # (b, w - h, 3) canonical
+        d = np.linalg.norm(finger - self.target, axis=-1)
+        k = np.argmin(d, axis=1)
+        chain = list(HAND_CHAINS[self.hand])
+        for i in range(b):
+            if d[i, k[i]] > self.radius:
+                continue
+            shift = self.target - finger[i, k[i]]
+            frames = np.arange(w - self.history)
+            weight = np.where(frames <= k[i], np.exp(-((frames - k[i]) / self.sigma) ** 2),
+                              np.exp(-((frames - k[i]) / (3 * self.sigma)) ** 2))
+            motion[i, self.history:, chain] += weight[None, :, None] * shift  # (chain, frames, 3): numpy puts the int+list axes first
+        out = (motion - self.mean) / self.std
+        return torch.as_tensor(out.reshape(b, w, -1), dtype=x0.dtype)
+
+
+def compose(*guides):
+    """One guide applying several in order (None entries skipped)."""
+    guides = [g for g in guides if g is not None]
+    if not guides:
+        return None
+
+    def guide(x0: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
+        for g in guides:
+            x0 = g(x0, t)
+        return x0
+    return guide
