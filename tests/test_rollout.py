@@ -124,3 +124,23 @@ def test_remaining_path_length():
     assert remaining_length(np.array([1.0, 0.4]), path) == pytest.approx(4.0)
     assert remaining_length(np.array([2.3, 2.0]), path) == pytest.approx(1.0)
     assert remaining_length(np.array([5.0, 5.0]), path) == pytest.approx(0.0)
+
+
+def test_reach_guidance_lands_the_hand_on_the_target():
+    from hsi_sim.rollout.guidance import ReachGuidance
+    mean, std = np.zeros((28, 3)), np.ones((28, 3))
+    rng = np.random.default_rng(0)
+    motion = rng.normal(0, 0.1, (1, 16, 28, 3))
+    j = sk.INDEX["right_index1"]
+    motion[0, :, j] = np.linspace([0.2, -0.2, 1.0], [0.5, -0.2, 0.9], 16)  # the knuckle moves towards x
+    target = np.array([0.6, -0.1, 0.95])  # within 0.35 m of the path's closest point
+    g = ReachGuidance(mean, std).frame(np.zeros(3), 0.0, target, "right")
+    out = g(torch.tensor(motion.reshape(1, 16, -1), dtype=torch.float32), torch.tensor([1])).numpy().reshape(16, 28, 3)
+    d = np.linalg.norm(out[2:, j] - target, axis=1)
+    assert d.min() < 1e-5  # the closest frame is on the target
+    np.testing.assert_array_equal(out[:2], motion[0, :2].astype(np.float32))  # history untouched
+    moved = np.abs(out - motion[0]).max(axis=-1) > 1e-6
+    assert set(np.flatnonzero(moved.any(axis=0))) <= {sk.INDEX[n] for n in ("right_wrist", "right_index1", "right_ring1")}
+    far = ReachGuidance(mean, std).frame(np.zeros(3), 0.0, np.array([3.0, 3.0, 1.0]), "right")
+    same = far(torch.tensor(motion.reshape(1, 16, -1), dtype=torch.float32), torch.tensor([1]))
+    np.testing.assert_allclose(same.numpy().reshape(16, 28, 3), motion[0], atol=1e-6)
