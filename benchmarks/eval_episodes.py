@@ -11,9 +11,10 @@
 - reaching: targets = grasp points of the scenes' objects and points on furniture tops at
   0.3–1.5 m, the character starting 0.45–0.75 m away facing the target; error = the index
   knuckle's closest distance to the target during the reach stage (its contact), time used =
-  first frame within 0.20 m;
-- "sit on the <furniture>" from 1.5–4 m away: pelvis within 0.15 m (x, y) of the sit anchor and
-  seated (pelvis below 0.8 m) for ≥ 1 s;
+  first frame within 0.20 m; with the rollout's reach guidance and with the model alone;
+- "sit on the <furniture>" from 1.5–4 m away: pelvis within 0.15 m (x, y) of the sit target and
+  seated (pelvis below 0.8 m) for ≥ 1 s; the sit target is the planner's pelvis goal, the anchor
+  moved forward on deep seats as in the corpus (``corpus.seating``); also given against the anchor;
 - "pick up X and put it on Y": X ends at rest with Y carrying it (the drop test's support).
 Trials are seeded (``--seed``); every number comes from these rollouts."""
 
@@ -109,7 +110,8 @@ def _reach_targets(scene, rng, count):
 
 
 def reaching(policy, trials: int, seed: int) -> dict:
-    rows = []
+    """Each target twice: with the rollout's reach guidance (the default) and with the model alone."""
+    rows = {"guided": [], "model_alone": []}
     per_scene = int(np.ceil(trials / len(EVAL_SCENES)))
     bar = tqdm(total=per_scene * len(EVAL_SCENES), desc="reaching", unit="target")
     for k, name in enumerate(EVAL_SCENES):
@@ -126,22 +128,28 @@ def reaching(policy, trials: int, seed: int) -> dict:
                 continue
             a = xy[rng.choice(ok)]
             heading = float(np.arctan2(p[1] - a[1], p[0] - a[0]))
-            engine = RolloutEngine(scene, policy, RolloutSettings(seed=seed + i))
-            state = engine.begin(start_pose(policy.start_pose, a, heading))
             side = np.array([-np.sin(heading), np.cos(heading)]) @ (p[:2] - a)
-            stage = Stage("reach", "reach", TEMPLATES["reach"][0].format(obj=word(cat)), hand_goal=p,
-                          hand="left" if side > 0.1 else "right")
-            engine.run(state, [stage])
-            r = state.stages[0]
-            rows.append({"scene": name, "error_m": r.closest_m if r.closest_m is not None else np.nan,
-                         "time_s": (r.reached_frame - r.start) / 30 if r.reached_frame is not None else None,
-                         "success": r.success})
+            for kind in rows:
+                engine = RolloutEngine(scene, policy, RolloutSettings(seed=seed + i, reach_guidance=kind == "guided"))
+                state = engine.begin(start_pose(policy.start_pose, a, heading))
+                stage = Stage("reach", "reach", TEMPLATES["reach"][0].format(obj=word(cat)), hand_goal=p,
+                              hand="left" if side > 0.1 else "right")
+                engine.run(state, [stage])
+                r = state.stages[0]
+                rows[kind].append({"scene": name, "error_m": r.closest_m if r.closest_m is not None else np.nan,
+                                   "time_s": (r.reached_frame - r.start) / 30 if r.reached_frame is not None else None,
+                                   "success": r.success})
             bar.update(1)
     bar.close()
-    times = [x["time_s"] for x in rows if x["time_s"] is not None]
-    return {"targets": len(rows), "error_m": float(np.nanmean([x["error_m"] for x in rows])),
-            "median_error_m": float(np.nanmedian([x["error_m"] for x in rows])),
-            "time_s": float(np.mean(times)) if times else None, "reached_fraction": len(times) / max(1, len(rows))}
+    out = {}
+    for kind, r in rows.items():
+        times = [x["time_s"] for x in r if x["time_s"] is not None]
+        out[kind] = {"targets": len(r), "error_m": float(np.nanmean([x["error_m"] for x in r])),
+                     "median_error_m": float(np.nanmedian([x["error_m"] for x in r])),
+                     "time_s": float(np.mean(times)) if times else None,
+                     "reached_fraction": len(times) / max(1, len(r)),
+                     "stage_success_fraction": float(np.mean([x["success"] for x in r]))}
+    return out
 
 
 def _spot_away(scene, rng, target_xy, lo=1.5, hi=4.0):
@@ -184,14 +192,22 @@ def sitting(policy, trials: int, seed: int) -> dict:
                 continue
             sit = next((s for s in plan.stages if s.motion_type == "sit_down"), None)
             j = np.stack(state.joints)
-            goal = sit.pelvis_goal if sit is not None else anchor.pos[:2]
-            seated = (np.linalg.norm(j[:, sk.PELVIS, :2] - goal, axis=1) <= 0.15) & (j[:, sk.PELVIS, 2] < 0.8)
-            rows.append({"scene": name, "success": bool(seated.sum() >= 30), "seated_s": float(seated.sum() / 30),
-                         "final_distance_m": float(np.linalg.norm(j[-1, sk.PELVIS, :2] - goal))})
+            used = next((a for o in scene.index.objects.values() for a in o.anchors
+                         if sit is not None and a.name == sit.anchor_site), anchor)
+            row = {"scene": name}
+            for key, goal in (("target", sit.pelvis_goal if sit is not None else used.pos[:2]),
+                              ("anchor", used.pos[:2])):
+                seated = (np.linalg.norm(j[:, sk.PELVIS, :2] - goal, axis=1) <= 0.15) & (j[:, sk.PELVIS, 2] < 0.8)
+                row[f"success_{key}"] = bool(seated.sum() >= 30)
+                row[f"final_distance_{key}_m"] = float(np.linalg.norm(j[-1, sk.PELVIS, :2] - goal))
+            row["success"] = row["success_target"]
+            rows.append(row)
             bar.update(1)
     bar.close()
     return {"trials": len(rows), "success_fraction": float(np.mean([r["success"] for r in rows])),
-            "median_final_distance_m": float(np.median([r.get("final_distance_m", np.inf) for r in rows]))}
+            "success_fraction_anchor": float(np.mean([r.get("success_anchor", False) for r in rows])),
+            "median_final_distance_m": float(np.median([r.get("final_distance_target_m", np.inf) for r in rows])),
+            "median_final_distance_anchor_m": float(np.median([r.get("final_distance_anchor_m", np.inf) for r in rows]))}
 
 
 def pick_and_place(policy, trials: int, seed: int) -> dict:
