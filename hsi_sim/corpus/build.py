@@ -30,6 +30,7 @@ import numpy as np
 
 from hsi_sim import skeleton as sk
 from hsi_sim.corpus import interactions as act
+from hsi_sim.corpus.clearance import scene_sdf
 from hsi_sim.corpus.clip import FPS, MotionPiece
 from hsi_sim.corpus.format import Corpus, Segment, Sequence
 from hsi_sim.corpus.locomotion import LocomotionDatabase, synthesize_walk
@@ -133,6 +134,7 @@ class SequenceBuilder:
     object_tracks: dict[str, list[tuple[int, np.ndarray]]] = field(default_factory=dict)
     held: _Held | None = None
     settle_motion: bool = True  # take the finished sequence out of the furniture (corpus/settle.py)
+    clear_reaches: bool = True  # reaches, pick-ups and put-downs see the scene's SDF (corpus/clearance.py)
 
     def __post_init__(self) -> None:
         data = self.scene.make_data()
@@ -142,6 +144,8 @@ class SequenceBuilder:
         self.object_base = {o.name: float(data.xpos[o.body_id][2] - o.aabb[0, 2]) for o in self.scene.index.dynamic_objects}
         self.nav = self.scene.walkable()
         self.plan = self.scene.walkable(PLAN_CLEARANCE)  # paths keep farther from furniture than needed
+        # reaches choose stance, elbow and carry position against the scene (corpus/clearance.py)
+        self.sdf = scene_sdf(self.scene.grid(), self.scene.index.bounds) if self.clear_reaches else None
         del m
 
     # -- frames ------------------------------------------------------------------------------------
@@ -321,7 +325,8 @@ class SequenceBuilder:
         if spot is None or not self.walk_to(spot, obj.category):
             return False
         hand = "right" if self.rng.random() < 0.75 else "left"
-        pick = act.pick_up(self.pose, self.object_pose[name], target, hand, self.rng, object_name=name)
+        pick = act.pick_up(self.pose, self.object_pose[name], target, hand, self.rng, object_name=name,
+                           sdf=self.sdf)
         if not self._in_place(pick):
             return False
         contact = pick.events.get(f"contact_{hand}")
@@ -362,7 +367,8 @@ class SequenceBuilder:
         local = local + self.rng.uniform(-0.05, 0.05, size=2)
         target = np.array([place.pos[0] + c * local[0] - s_ * local[1], place.pos[1] + s_ * local[0] + c * local[1],
                            place.pos[2] + self.object_base[name] + 0.002])
-        put = act.put_down(self.pose, self.object_pose[name], target, hand, self.rng, object_name=name)
+        put = act.put_down(self.pose, self.object_pose[name], target, hand, self.rng, object_name=name,
+                            sdf=self.sdf)
         if not self._in_place(put):
             return False
         release = put.events.get(f"release_{hand}")
@@ -404,7 +410,7 @@ class SequenceBuilder:
             return False
         hand = "right" if self.rng.random() < 0.6 else "left"
         target[2] += 0.01
-        piece = act.reach(self.pose, target, hand, self.rng)
+        piece = act.reach(self.pose, target, hand, self.rng, sdf=self.sdf)
         if not self._in_place(piece):
             return False
         before = self.frames

@@ -49,6 +49,8 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 
 from hsi_sim import skeleton as sk
+from hsi_sim.corpus import clearance as _cl
+from hsi_sim.corpus.clearance import SDF
 from hsi_sim.corpus.clip import FPS, MotionPiece
 from hsi_sim.corpus.keyposes import (ANKLE_HEIGHT, ARM, ARM_BODIES, KEYS, LEG, OFFSETS, SIDES, Pose, animate, blend,
                                      body_frame, breathe, ease, fit_pose, hand_rotation, key_pose, knee_poles,
@@ -806,6 +808,18 @@ def get_up(lying_pose: np.ndarray, surface_height: float, rng: np.random.Generat
 BEND_REACH = 0.85
 #: comfortable hand position in front of the feet when reaching upright (m, body frame)
 REACH_FORWARD, REACH_SIDE = 0.42, 0.16
+#: with a scene SDF: extra stance distances (m) tried behind the usual one, and the contact skin
+#: depth (depth sum over the skin points, m) a stance may have and be taken at once
+STANCE_BACK = (0.0, 0.07, 0.14, 0.21)
+STANCE_OK = 0.3
+#: elbow swivels (degrees about the shoulder-target axis) and extra downward hand tilts (degrees)
+#: tried at a contact, and their costs (depth-sum m at 90 degrees of swivel, at 50 degrees of tilt)
+SWIVELS = (0.0, -25.0, 25.0, -50.0, 50.0, -80.0, 80.0, -110.0, 110.0)
+TILTS = (0.0, 25.0, 50.0)
+SWIVEL_COST, TILT_COST = 0.3, 0.2
+#: where a picked-up object is carried (index1 target, m, body frame: forward, out to the hand's
+#: side, up), tried in order with a scene SDF
+CARRY_AT = ((0.30, 0.19, 0.95), (0.24, 0.23, 1.0), (0.17, 0.27, 1.02), (0.30, 0.19, 1.12))
 
 
 @dataclass
@@ -820,12 +834,12 @@ class _Reach:
         return self.body if self.steps is None else _Track.cat([self.steps, self.body.sub(1)])
 
 
-def _grasp_rotation(side: str, shoulder: np.ndarray, target: np.ndarray) -> np.ndarray:
+def _grasp_rotation(side: str, shoulder: np.ndarray, target: np.ndarray, extra_tilt: float = 0.0) -> np.ndarray:
     """Hand rotation (3, 3) for a side grasp: fingers toward the target from the shoulder, tilted down
-    up to 60 degrees for low targets, thumb up."""
+    up to 60 degrees for low targets (plus ``extra_tilt`` degrees, at most 80 in all), thumb up."""
     d = target - shoulder
     horiz = normalize(np.array([d[0], d[1], 0.0]))
-    tilt = math.radians(np.clip((1.0 - target[2]) * 70.0, 0.0, 60.0))
+    tilt = math.radians(min(float(np.clip((1.0 - target[2]) * 70.0, 0.0, 60.0)) + extra_tilt, 80.0))
     along = math.cos(tilt) * horiz - math.sin(tilt) * _UP
     return hand_rotation(side, along, _UP)
 
@@ -866,36 +880,89 @@ def _lean_to(pose: Pose, side: str, target: np.ndarray, hand: np.ndarray) -> np.
     return work.local[0, spine]
 
 
-def _reach(start: Pose, target: np.ndarray, side: str, rng: np.random.Generator,
-           hand: np.ndarray | None = None) -> _Reach:
-    """Steps (when the target is not in front), the 111_18 bend as deep as needed, and the arm to
-    the target with the hand rotation ``hand`` (default: a side grasp); index1 is on ``target`` at
-    the last frame.
-
-    Bend depth: the first frame of the clip's descent (down to its usable bottom) whose shoulder,
-    placed on the stance, is within BEND_REACH of the arm's length of the target, else the frame
-    nearest to it; none if that is not 2 cm nearer than standing. The spine leans the rest."""
+def _stances(start: Pose, target: np.ndarray, side: str, sdf: SDF | None) -> list[_Stance]:
+    """Stances to reach ``target`` from: the start's own when the target is in front of it, then
+    (with a scene SDF, or when the target is not in front) facing the target with the feet's centre
+    REACH_FORWARD (less 6 cm for low targets) + b behind it, b in STANCE_BACK (only b = 0 without
+    an SDF)."""
     sign = 1.0 if side == "left" else -1.0
-    sh, el, wr, ix = ARM[side]
     ankles0, feet0, poles0 = _feet_of(start)
     c0 = ankles0.mean(axis=0)
     yaw0 = float(sk.heading(start.joints()[0]))
     local = sk.yaw_matrix(-yaw0) @ (target - c0)
-    steps = None
     far = 0.75 if target[2] < 1.0 else 0.55
+    out = []
     if 0.2 <= local[0] <= far and abs(local[1] - sign * REACH_SIDE) <= 0.35:
-        c1, yaw1, ankles1, feet1, standing, poles = c0, yaw0, ankles0, feet0, start[:1].copy(), poles0
-    else:
-        d = target - c0
-        yaw1 = math.atan2(d[1], d[0])
-        ahead = REACH_FORWARD - 0.06 * float(np.clip((0.8 - target[2]) / 0.7, 0.0, 1.0))
-        c1 = target - sk.yaw_matrix(yaw1) @ np.array([ahead, sign * REACH_SIDE, target[2]])
+        out.append(_Stance(yaw0, ankles0, feet0, start[:1].copy(), poles0, moved=False))
+        if sdf is None:
+            return out
+    d = target - c0
+    yaw1 = math.atan2(d[1], d[0])
+    ahead = REACH_FORWARD - 0.06 * float(np.clip((0.8 - target[2]) / 0.7, 0.0, 1.0))
+    for back in (STANCE_BACK if sdf is not None else STANCE_BACK[:1]):
+        c1 = target - sk.yaw_matrix(yaw1) @ np.array([ahead + back, sign * REACH_SIDE, target[2]])
         ankles1 = c1 + (ankles0 - c0) @ sk.yaw_matrix(yaw1 - yaw0).T
         ankles1[:, 2] = ANKLE_HEIGHT
         feet1 = sk.yaw_matrix(_yaw_of(feet0) + _wrap(yaw1 - yaw0))
-        standing = _reframe(start[:1], c0, yaw0, c1, yaw1)
-        steps = _step_track(start, standing, ankles1, feet1, rng)
-        poles = steps.poles[-1]
+        out.append(_Stance(yaw1, ankles1, feet1, _reframe(start[:1], c0, yaw0, c1, yaw1), None, moved=True))
+    return out
+
+
+@dataclass
+class _Stance:
+    """Where a reach is made from: heading (rad), ankles (2, 3), foot rotations (2, 3, 3), the
+    one-frame standing pose, knee poles (None: from the steps), whether the feet move there."""
+
+    yaw: float
+    ankles: np.ndarray
+    feet: np.ndarray
+    standing: Pose
+    poles: np.ndarray | None
+    moved: bool
+
+
+def _arm_to(pose: Pose, side: str, target: np.ndarray, yaw: float, hand: np.ndarray | None,
+            sdf: SDF | None) -> tuple[Pose, float, float]:
+    """The one-frame ``pose`` with the ``side`` arm solved so index1 is on ``target``, the arm
+    (elbow swivel about the shoulder-wrist axis, SWIVELS; with no given ``hand`` rotation, the
+    side grasp tilted down by TILTS more) chosen to minimise skin depth + SWIVEL_COST (a / 90)^2 +
+    TILT_COST (t / 50)^2 + 100 max(0, miss - 5 mm) (m; miss: index1 to target). Returns the pose,
+    its skin depth P (m, :mod:`hsi_sim.corpus.clearance`) and its miss (m); without an SDF the
+    default arm (no swivel, no extra tilt) and P = 0."""
+    sh, _, _, ix = ARM[side]
+    shoulder = pose.joints()[0, sh]
+    pole = _elbow_pole(side, yaw, float(target[2]), float(shoulder[2]))
+    tilts = TILTS if (sdf is not None and hand is None) else TILTS[:1]
+    swivels = np.array(SWIVELS if sdf is not None else SWIVELS[:1])
+    rots = [hand if hand is not None else _grasp_rotation(side, shoulder, target, t) for t in tilts]
+    k = len(swivels) * len(rots)
+    goal = pose.repeat(k)
+    poles = np.tile(_cl.swivel(pole, shoulder, target, swivels), (len(rots), 1))
+    hands = np.repeat(np.stack(rots), len(swivels), axis=0)
+    solve_arm(goal, side, np.broadcast_to(target, (k, 3)), poles, hand=hands)
+    joints = goal.joints()
+    miss = np.linalg.norm(joints[:, ix] - target, axis=1)
+    if sdf is None:
+        return goal[:1], 0.0, float(miss[0])
+    depth = _cl.skin_depth(joints, sdf)
+    cost = (depth + SWIVEL_COST * (np.tile(swivels, len(rots)) / 90.0) ** 2
+            + TILT_COST * (np.repeat(np.array(tilts), len(swivels)) / 50.0) ** 2 + 100.0 * np.maximum(miss - 0.005, 0.0))
+    i = int(np.argmin(cost))
+    return goal[i: i + 1], float(depth[i]), float(miss[i])
+
+
+def _bend_reach(stance: _Stance, target: np.ndarray, side: str, jitter: float, hand: np.ndarray | None,
+                sdf: SDF | None) -> tuple[Pose, int, float]:
+    """From ``stance``'s standing pose to the contact: the 111_18 bend as deep as needed, the
+    spine's lean, the arm (:func:`_arm_to`); returns the body (n frames), the bend depth k and
+    the contact's skin depth plus 100 x the miss beyond 5 mm (m; 0 without an SDF).
+
+    Bend depth: the first frame of the clip's descent (down to its usable bottom) whose shoulder,
+    placed on the stance, is within BEND_REACH of the arm's length of the target, else the frame
+    nearest to it; none if that is not 2 cm nearer than standing. The spine leans the rest."""
+    sh, el, wr, ix = ARM[side]
+    standing, yaw1 = stance.standing, stance.yaw
+    c1 = stance.ankles.mean(axis=0)
     d0, bottom = _bend_phases()
     bend = _on_floor(_clip(PICK_CLIP), d0)[d0: bottom + 1]
     cj = bend[0].joints()[0]
@@ -908,7 +975,7 @@ def _reach(start: Pose, target: np.ndarray, side: str, rng: np.random.Generator,
     k = int(near[0]) if len(near) else int(np.argmin(dist))
     if dist[0] - dist[k] < 0.02:  # bending does not bring the shoulder closer (targets up high)
         k = 0
-    n = _frames(np.clip(0.7 + 0.6 * k / max(bottom - d0, 1), 0.7, 1.3) * _jitter(rng))
+    n = _frames(np.clip(0.7 + 0.6 * k / max(bottom - d0, 1), 0.7, 1.3) * jitter)
     if k > 0:
         body = resample(clip[: k + 1], n)
         body = blend(body, standing.repeat(n), 1.0 - ease(np.arange(n) / _frames(0.4)))
@@ -923,15 +990,39 @@ def _reach(start: Pose, target: np.ndarray, side: str, rng: np.random.Generator,
     for i, b in enumerate(spine):
         delta = np.broadcast_to(contact.local[0, b].T @ lean[i], (n, 3, 3))
         body.local[:, b] = body.local[:, b] @ slerp(eye, delta, w)
-    arm_goal = body[-1]
-    pole = _elbow_pole(side, yaw1, float(target[2]), float(arm_goal.joints()[0, sh, 2]))
-    solve_arm(arm_goal, side, target[None], pole[None], hand=rot[None])
+    arm_goal, depth, miss = _arm_to(body[-1], side, target, yaw1, hand, sdf)
     bodies = list(ARM_BODIES[side])
     lag = min(4, n // 4)
     wa = ease((np.arange(n) - lag) / max(n - 1 - lag, 1))
     body.local[:, bodies] = slerp(np.broadcast_to(standing.local[0, bodies], (n, 3, 3, 3)),
                                   np.broadcast_to(arm_goal.local[0, bodies], (n, 3, 3, 3)), wa[:, None])
-    return _Reach(steps, _Track.planted(body, ankles1, feet1, poles), k > 0)
+    return body, k, depth + 100.0 * max(miss - 0.005, 0.0)
+
+
+def _reach(start: Pose, target: np.ndarray, side: str, rng: np.random.Generator,
+           hand: np.ndarray | None = None, sdf: SDF | None = None) -> _Reach:
+    """Steps (when the target is not in front, or the body would be inside the furniture there),
+    the 111_18 bend as deep as needed, and the arm to the target with the hand rotation ``hand``
+    (default: a side grasp); index1 is on ``target`` at the last frame.
+
+    With a scene ``sdf`` the stances of :func:`_stances` are tried in order and the first whose
+    contact pose is inside the scene by at most STANCE_OK (skin depth sum, m) is taken, else the
+    least deep one; the arm at the contact is chosen against the SDF (:func:`_arm_to`)."""
+    jitter = _jitter(rng)
+    best: tuple[float, _Stance, Pose, int] | None = None
+    for stance in _stances(start, target, side, sdf):
+        body, k, depth = _bend_reach(stance, target, side, jitter, hand, sdf)
+        if best is None or depth < best[0] - 1e-9:
+            best = (depth, stance, body, k)
+        if depth <= STANCE_OK:
+            break
+    assert best is not None
+    _, stance, body, k = best
+    steps, poles = None, stance.poles
+    if stance.moved:
+        steps = _step_track(start, stance.standing, stance.ankles, stance.feet, rng)
+        poles = steps.poles[-1]
+    return _Reach(steps, _Track.planted(body, stance.ankles, stance.feet, poles), k > 0)
 
 
 def _back_up(reach: _Reach, side: str, arm_goal: Pose, rng: np.random.Generator) -> _Track:
@@ -985,12 +1076,14 @@ def _follow(pose: Pose, side: str, object_pose: np.ndarray, attach: int, release
     return out
 
 
-def reach(start_pose: np.ndarray, target: np.ndarray, hand: str, rng: np.random.Generator) -> MotionPiece:
+def reach(start_pose: np.ndarray, target: np.ndarray, hand: str, rng: np.random.Generator,
+          sdf: SDF | None = None) -> MotionPiece:
     """Reach the ``hand`` ("right"/"left") index finger to ``target`` (3,) (0.05-1.6 m high), hold,
-    and come back to standing. Events: "contact_<hand>"."""
+    and come back to standing; stance and arm chosen against the scene's ``sdf`` if given
+    (:func:`_reach`). Events: "contact_<hand>"."""
     start = fit_pose(start_pose)
     target = np.asarray(target, dtype=np.float64)
-    r = _reach(start, target, hand, rng)
+    r = _reach(start, target, hand, rng, sdf=sdf)
     track = r.track()
     contact = len(track) - 1
     standing = r.body.pose[:1]
@@ -1002,24 +1095,34 @@ def reach(start_pose: np.ndarray, target: np.ndarray, hand: str, rng: np.random.
 
 
 def pick_up(start_pose: np.ndarray, object_pose: np.ndarray, grasp_point: np.ndarray | None, hand: str,
-            rng: np.random.Generator, object_name: str = "object") -> MotionPiece:
+            rng: np.random.Generator, object_name: str = "object", sdf: SDF | None = None) -> MotionPiece:
     """Reach the ``hand`` index finger to ``grasp_point`` (3,) (default: the object's position), grasp,
     and stand up carrying the object in front at waist height; ``object_pose`` (7,) follows the hand
-    rigidly from the contact frame. Events: "contact_<hand>"."""
+    rigidly from the contact frame. With the scene's ``sdf`` the stance, the arm at the grasp and
+    the carry position (CARRY_AT, the first whose arm is out of the scene, else the least deep)
+    are chosen against it. Events: "contact_<hand>"."""
     start = fit_pose(start_pose)
     object_pose = np.asarray(object_pose, dtype=np.float64)
     target = object_pose[:3] if grasp_point is None else np.asarray(grasp_point, dtype=np.float64)
-    r = _reach(start, target, hand, rng)
+    r = _reach(start, target, hand, rng, sdf=sdf)
     track = r.track()
     contact = len(track) - 1
     standing = r.body.pose[:1]
-    carry = standing.copy()
     origin, yaw = body_frame(standing)
     sign = 1.0 if hand == "left" else -1.0
-    at = origin + yaw @ np.array([0.30, sign * 0.19, 0.95]) + rng.normal(0.0, 0.015, 3)
+    noise = rng.normal(0.0, 0.015, 3)
     world, _ = r.body.pose[-1].fk()
     pole = _elbow_pole(hand, float(sk.heading(standing.joints()[0])), 0.95, 1.4)
-    solve_arm(carry, hand, at[None], pole[None], hand=world[:, ARM[hand][2]])
+    carry, best_depth = standing, math.inf
+    for fwd, side, up in (CARRY_AT if sdf is not None else CARRY_AT[:1]):
+        trial = standing.copy()
+        at = origin + yaw @ np.array([fwd, sign * side, up]) + noise
+        solve_arm(trial, hand, at[None], pole[None], hand=world[:, ARM[hand][2]])
+        depth = float(_cl.skin_depth(trial.joints(), sdf, _cl.arm_bodies(hand))[0]) if sdf is not None else 0.0
+        if depth < best_depth - 1e-9:
+            carry, best_depth = trial, depth
+        if depth <= 0.05:
+            break
     back = _back_up(r, hand, carry, rng)
     pose = _Track.cat([track, back]).solve()
     pose = breathe(pose, rng, _quiet(len(pose), contact))
@@ -1029,10 +1132,10 @@ def pick_up(start_pose: np.ndarray, object_pose: np.ndarray, grasp_point: np.nda
 
 
 def put_down(start_pose: np.ndarray, object_pose: np.ndarray, place_target: np.ndarray, hand: str,
-             rng: np.random.Generator, object_name: str = "object") -> MotionPiece:
+             rng: np.random.Generator, object_name: str = "object", sdf: SDF | None = None) -> MotionPiece:
     """Set the object held in ``hand`` (pose (7,) at the start) down so its position lands on
     ``place_target`` (3,), upright (its z axis turned onto world z), release, and stand with the arm
-    relaxed. Events: "release_<hand>"."""
+    relaxed; stance and elbow chosen against the scene's ``sdf`` if given. Events: "release_<hand>"."""
     start = fit_pose(start_pose)
     object_pose = np.asarray(object_pose, dtype=np.float64)
     rot_h, pos_h = _hand_frames(start, hand)
@@ -1041,7 +1144,7 @@ def put_down(start_pose: np.ndarray, object_pose: np.ndarray, place_target: np.n
     release_rot = rotation_between(obj_rot[:, 2], _UP) @ rot_h[0]
     wrist = np.asarray(place_target, dtype=np.float64) - release_rot @ rel_pos
     target = wrist + release_rot @ OFFSETS[ARM[hand][3]]
-    r = _reach(start, target, hand, rng, hand=release_rot)
+    r = _reach(start, target, hand, rng, hand=release_rot, sdf=sdf)
     track = r.track()
     release = len(track) - 1
     relaxed = r.body.pose[:1].copy()
