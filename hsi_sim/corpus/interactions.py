@@ -808,6 +808,8 @@ def get_up(lying_pose: np.ndarray, surface_height: float, rng: np.random.Generat
 BEND_REACH = 0.85
 #: comfortable hand position in front of the feet when reaching upright (m, body frame)
 REACH_FORWARD, REACH_SIDE = 0.42, 0.16
+#: largest mean speed (m/s) of the index finger from the standing pose to the contact
+REACH_SPEED = 0.8
 #: with a scene SDF: extra stance distances (m) tried behind the usual one, and the contact skin
 #: depth (depth sum over the skin points, m) a stance may have and be taken at once
 STANCE_BACK = (0.0, 0.07, 0.14, 0.21)
@@ -817,6 +819,14 @@ STANCE_OK = 0.3
 SWIVELS = (0.0, -25.0, 25.0, -50.0, 50.0, -80.0, 80.0, -110.0, 110.0)
 TILTS = (0.0, 25.0, 50.0)
 SWIVEL_COST, TILT_COST = 0.3, 0.2
+#: vertical arcs (m) tried for a hand's path to and from a contact when the arm would pass through
+#: furniture, and their cost (mean depth-sum m per 0.1 m of arc)
+LIFTS = (0.06, 0.12, 0.2, 0.3)
+LIFT_COST = 0.1
+#: weight of a path's deepest frame against its mean in that choice
+PEAK_SHARE = 0.1
+#: cost (mean depth-sum m) of letting the free arm hang instead of the clip's
+HANG_COST = 0.1
 #: where a picked-up object is carried (index1 target, m, body frame: forward, out to the hand's
 #: side, up), tried in order with a scene SDF
 CARRY_AT = ((0.30, 0.19, 0.95), (0.24, 0.23, 1.0), (0.17, 0.27, 1.02), (0.30, 0.19, 1.12))
@@ -951,11 +961,82 @@ def _arm_to(pose: Pose, side: str, target: np.ndarray, yaw: float, hand: np.ndar
     return goal[i: i + 1], float(depth[i]), float(miss[i])
 
 
+def _clear_arm_path(pose: Pose, side: str, w: np.ndarray, sdf: SDF | None) -> Pose:
+    """``pose`` (n frames), whose ``side`` arm moves with progress ``w`` (n,) between two ends, with
+    that hand's path raised where the arm would pass through the scene: the index1 path q(t) becomes
+    q(t) + h sin(pi w(t)) z (ends kept), h the one of 0 and LIFTS with the least mean + PEAK_SHARE x max arm skin depth + LIFT_COST h / 0.1 (m),
+    the arm re-solved by IK with each frame's hand rotation."""
+    if sdf is None:
+        return pose
+    arm = _cl.arm_bodies(side)
+
+    def cost(p: Pose) -> float:  # on every other frame
+        d = _cl.skin_depth(p.joints()[::2], sdf, arm)
+        return float(d.mean() + PEAK_SHARE * d.max())
+
+    best = cost(pose)
+    if best <= 0.01:
+        return pose
+    world, joints = pose.fk()
+    sh, el, wr, ix = ARM[side]
+    # elbow side: its offset from the shoulder-wrist line, the default pole taking over where the
+    # arm is straight (that offset vanishes), smoothed so the elbow cannot flip between frames
+    yaw = sk.heading(joints)
+    default = np.stack([_elbow_pole(side, float(y), float(q[2]), float(b[2]))
+                        for y, q, b in zip(yaw, joints[:, ix], joints[:, sh])])
+    pole = gaussian_filter1d(joints[:, el] - 0.5 * (joints[:, sh] + joints[:, wr]) + 0.03 * default, 2.0,
+                             axis=0, mode="nearest")
+    env = np.sin(np.pi * np.clip(w, 0.0, 1.0))[:, None]
+    out = pose
+    for h in LIFTS:
+        trial = pose.copy()
+        solve_arm(trial, side, joints[:, ix] + h * env * _UP, pole, hand=world[:, wr])
+        depth = cost(trial)
+        if depth + LIFT_COST * h / 0.1 < best:
+            out, best = trial, depth + LIFT_COST * h / 0.1
+        if depth <= 0.01:  # higher arcs cost more and cannot do better
+            break
+    return out
+
+
+def _free_arm(body: Pose, side: str, sdf: SDF | None) -> Pose:
+    """``body`` (n frames) with the arm that does not reach (the other one than ``side``) let hang
+    straight down (index1 at 0.95 of the arm's length below the shoulder, a little out and back),
+    eased in over 0.4 s, where the clip's arm is inside the scene and hanging is less deep by more
+    than HANG_COST (mean depth-sum, m)."""
+    other = "right" if side == "left" else "left"
+    if sdf is None:
+        return body
+    arm = _cl.arm_bodies(other)
+    base = float(_cl.skin_depth(body.joints(), sdf, arm).mean())
+    if base <= 0.01:
+        return body
+    sign = 1.0 if other == "left" else -1.0
+    joints = body.joints()
+    sh, el, wr, ix = ARM[other]
+    length = 0.95 * (np.linalg.norm(OFFSETS[el]) + np.linalg.norm(OFFSETS[wr]) + np.linalg.norm(OFFSETS[ix]))
+    yaw = sk.heading(joints)
+    fwd = np.stack([np.cos(yaw), np.sin(yaw), np.zeros_like(yaw)], axis=1)
+    out_dir = sign * np.stack([-np.sin(yaw), np.cos(yaw), np.zeros_like(yaw)], axis=1)
+    down = normalize(-_UP + 0.12 * out_dir - 0.08 * fwd)
+    hang = body.copy()
+    solve_arm(hang, other, joints[:, sh] + length * down, normalize(out_dir - fwd),
+              hand=hand_rotation(other, down, fwd))
+    n = len(body)
+    w = ease(np.arange(n) / _frames(0.4))
+    bodies = list(ARM_BODIES[other])
+    hang.local[:, bodies] = slerp(body.local[:, bodies], hang.local[:, bodies], w[:, None])
+    if float(_cl.skin_depth(hang.joints(), sdf, arm).mean()) + HANG_COST < base:
+        return hang
+    return body
+
+
 def _bend_reach(stance: _Stance, target: np.ndarray, side: str, jitter: float, hand: np.ndarray | None,
-                sdf: SDF | None) -> tuple[Pose, int, float]:
+                sdf: SDF | None) -> tuple[Pose, np.ndarray, int, float]:
     """From ``stance``'s standing pose to the contact: the 111_18 bend as deep as needed, the
-    spine's lean, the arm (:func:`_arm_to`); returns the body (n frames), the bend depth k and
-    the contact's skin depth plus 100 x the miss beyond 5 mm (m; 0 without an SDF).
+    spine's lean, the arm (:func:`_arm_to`); returns the body (n frames), the arm's progress (n,),
+    the bend depth k and a score: the contact's skin depth plus the mean skin depth of every third
+    frame plus 100 x the miss beyond 5 mm (m; 0 without an SDF).
 
     Bend depth: the first frame of the clip's descent (down to its usable bottom) whose shoulder,
     placed on the stance, is within BEND_REACH of the arm's length of the target, else the frame
@@ -976,6 +1057,9 @@ def _bend_reach(stance: _Stance, target: np.ndarray, side: str, jitter: float, h
     if dist[0] - dist[k] < 0.02:  # bending does not bring the shoulder closer (targets up high)
         k = 0
     n = _frames(np.clip(0.7 + 0.6 * k / max(bottom - d0, 1), 0.7, 1.3) * jitter)
+    # a farther hand takes longer: index1's mean speed at most REACH_SPEED (m/s)
+    travel = float(np.linalg.norm(target - standing.joints()[0, ix]))
+    n = max(n, _frames(travel / REACH_SPEED * jitter))
     if k > 0:
         body = resample(clip[: k + 1], n)
         body = blend(body, standing.repeat(n), 1.0 - ease(np.arange(n) / _frames(0.4)))
@@ -996,7 +1080,9 @@ def _bend_reach(stance: _Stance, target: np.ndarray, side: str, jitter: float, h
     wa = ease((np.arange(n) - lag) / max(n - 1 - lag, 1))
     body.local[:, bodies] = slerp(np.broadcast_to(standing.local[0, bodies], (n, 3, 3, 3)),
                                   np.broadcast_to(arm_goal.local[0, bodies], (n, 3, 3, 3)), wa[:, None])
-    return body, k, depth + 100.0 * max(miss - 0.005, 0.0)
+    if sdf is not None:  # the way there counts as much as the contact
+        depth += float(_cl.skin_depth(body.joints()[::3], sdf).mean())
+    return body, wa, k, depth + 100.0 * max(miss - 0.005, 0.0)
 
 
 def _reach(start: Pose, target: np.ndarray, side: str, rng: np.random.Generator,
@@ -1006,18 +1092,21 @@ def _reach(start: Pose, target: np.ndarray, side: str, rng: np.random.Generator,
     (default: a side grasp); index1 is on ``target`` at the last frame.
 
     With a scene ``sdf`` the stances of :func:`_stances` are tried in order and the first whose
-    contact pose is inside the scene by at most STANCE_OK (skin depth sum, m) is taken, else the
-    least deep one; the arm at the contact is chosen against the SDF (:func:`_arm_to`)."""
+    score (:func:`_bend_reach`: contact plus mean skin depth, m) is at most STANCE_OK is taken,
+    else the least one; the arm at the contact is chosen against the SDF (:func:`_arm_to`), the free
+    arm hangs where the clip's would be inside (:func:`_free_arm`) and the hand's path is raised
+    over what it would pass through (:func:`_clear_arm_path`)."""
     jitter = _jitter(rng)
-    best: tuple[float, _Stance, Pose, int] | None = None
+    best: tuple[float, _Stance, Pose, np.ndarray, int] | None = None
     for stance in _stances(start, target, side, sdf):
-        body, k, depth = _bend_reach(stance, target, side, jitter, hand, sdf)
+        body, wa, k, depth = _bend_reach(stance, target, side, jitter, hand, sdf)
         if best is None or depth < best[0] - 1e-9:
-            best = (depth, stance, body, k)
+            best = (depth, stance, body, wa, k)
         if depth <= STANCE_OK:
             break
     assert best is not None
-    _, stance, body, k = best
+    _, stance, body, wa, k = best
+    body = _clear_arm_path(_free_arm(body, side, sdf), side, wa, sdf)
     steps, poles = None, stance.poles
     if stance.moved:
         steps = _step_track(start, stance.standing, stance.ankles, stance.feet, rng)
@@ -1025,10 +1114,10 @@ def _reach(start: Pose, target: np.ndarray, side: str, rng: np.random.Generator,
     return _Reach(steps, _Track.planted(body, stance.ankles, stance.feet, poles), k > 0)
 
 
-def _back_up(reach: _Reach, side: str, arm_goal: Pose, rng: np.random.Generator) -> _Track:
+def _back_up(reach: _Reach, side: str, arm_goal: Pose, rng: np.random.Generator, sdf: SDF | None = None) -> _Track:
     """After a contact: a short hold, then the reach's body motion played backwards (ending on the
-    standing pose) while the ``side`` arm moves to its locals in the one-frame ``arm_goal``; then a
-    standing hold."""
+    standing pose) while the ``side`` arm moves to its locals in the one-frame ``arm_goal`` (its
+    hand's path raised over the scene, :func:`_clear_arm_path`); then a standing hold."""
     body = reach.body
     hold = body.sub(len(body) - 1).pose.repeat(_frames(rng.uniform(0.25, 0.45)))
     n = _frames(len(body) / FPS * _jitter(rng))
@@ -1037,6 +1126,7 @@ def _back_up(reach: _Reach, side: str, arm_goal: Pose, rng: np.random.Generator)
     w = ease(np.arange(1, n + 1) / n)
     back.local[:, arm] = slerp(np.broadcast_to(body.pose.local[-1, arm], (n, 3, 3, 3)),
                                np.broadcast_to(arm_goal.local[0, arm], (n, 3, 3, 3)), w[:, None])
+    back = _clear_arm_path(back, side, w, sdf)
     rest = back[-1].repeat(_frames(rng.uniform(0.3, 0.5)))
     ankles, feet, poles = body.ankles[-1], body.feet[-1], body.poles[-1]
     return _Track.planted(Pose.cat([hold, back, rest]), ankles, feet, poles)
@@ -1087,7 +1177,7 @@ def reach(start_pose: np.ndarray, target: np.ndarray, hand: str, rng: np.random.
     track = r.track()
     contact = len(track) - 1
     standing = r.body.pose[:1]
-    back = _back_up(r, hand, standing, rng)
+    back = _back_up(r, hand, standing, rng, sdf)
     pose = _Track.cat([track, back]).solve()
     pose = breathe(pose, rng, _quiet(len(pose), contact))
     source = "cmu/111_18" if r.bent else "procedural"
@@ -1123,7 +1213,7 @@ def pick_up(start_pose: np.ndarray, object_pose: np.ndarray, grasp_point: np.nda
             carry, best_depth = trial, depth
         if depth <= 0.05:
             break
-    back = _back_up(r, hand, carry, rng)
+    back = _back_up(r, hand, carry, rng, sdf)
     pose = _Track.cat([track, back]).solve()
     pose = breathe(pose, rng, _quiet(len(pose), contact))
     source = "cmu/111_18" if r.bent else "procedural"
@@ -1150,7 +1240,7 @@ def put_down(start_pose: np.ndarray, object_pose: np.ndarray, place_target: np.n
     relaxed = r.body.pose[:1].copy()
     arm = list(ARM_BODIES[hand])
     relaxed.local[0, arm] = _relaxed_arms()[arm]
-    back = _back_up(r, hand, relaxed, rng)
+    back = _back_up(r, hand, relaxed, rng, sdf)
     pose = _Track.cat([track, back]).solve()
     pose = breathe(pose, rng, _quiet(len(pose), release))
     source = "cmu/111_18" if r.bent else "procedural"
