@@ -34,6 +34,10 @@ def _penetration(joints: np.ndarray, grid: OccupancyGrid, bounds: np.ndarray = B
 @pytest.fixture(scope="module")
 def standing() -> np.ndarray:
     from hsi_sim.corpus.interactions import rest_pose
+    from hsi_sim.paths import mocap_root
+
+    if mocap_root() is None:  # the relaxed standing pose is a frame of a real clip
+        pytest.skip("motion data not found (HSI_SIM_MOCAP)")
 
     return np.repeat(rest_pose((0.0, 0.0), 0.0)[None], 40, axis=0)
 
