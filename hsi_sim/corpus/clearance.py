@@ -55,10 +55,33 @@ def skin_points(joints: np.ndarray, bodies: Sequence[int] | None = None) -> tupl
 
 def skin_depth(joints: np.ndarray, sdf: SDF, bodies: Sequence[int] | None = None, margin: float = 0.0) -> np.ndarray:
     """P (F,) (m) of the module docstring for frames joints (F, 28, 3): the sum over the skin points
-    (of ``bodies`` only if given) of max(0, margin - s(x))."""
-    x, _ = skin_points(joints, bodies)
-    s = sdf(x.reshape(-1, 3)).reshape(x.shape[:2])
-    return np.maximum(margin - s, 0.0).sum(axis=1)
+    (of ``bodies`` only if given) of max(0, margin - s(x)).
+
+    Only the skin of bodies whose bone samples come within R_b + margin + 1 cm of the furniture
+    is evaluated (R_b: the farthest a skin point of body b lies from them, so the others cannot
+    be inside); frames with none are not fitted at all."""
+    from hsi_sim.checks.surface import world_points
+    from hsi_sim.corpus.settle import _bone_points, _sample_bodies, _skin
+
+    retargeter, surface, reach = _skin()
+    j = np.asarray(joints, dtype=np.float64).reshape(-1, sk.NUM_JOINTS, 3)
+    bone = sdf(_bone_points(j).reshape(-1, 3)).reshape(len(j), -1)
+    owner = _sample_bodies()
+    near = np.stack([bone[:, owner == b].min(axis=1) for b in range(sk.NUM_BODY_JOINTS)], axis=1)
+    near = near < reach + margin + 0.01  # (F, 22)
+    if bodies is not None:
+        near[:, ~np.isin(np.arange(sk.NUM_BODY_JOINTS), list(bodies))] = False
+    out = np.zeros(len(j))
+    frames = near.any(axis=1)
+    if not frames.any():
+        return out
+    res = retargeter.solve(j[frames])
+    x = world_points(surface, res.humanoid, res.qpos)
+    look = near[frames][:, surface.body]
+    s = np.full(look.shape, np.inf)
+    s[look] = sdf(x[look])
+    out[frames] = np.maximum(margin - s, 0.0).sum(axis=1)
+    return out
 
 
 def arm_bodies(side: str) -> tuple[int, int, int]:

@@ -816,8 +816,8 @@ STANCE_BACK = (0.0, 0.07, 0.14, 0.21)
 STANCE_OK = 0.3
 #: elbow swivels (degrees about the shoulder-target axis) and extra downward hand tilts (degrees)
 #: tried at a contact, and their costs (depth-sum m at 90 degrees of swivel, at 50 degrees of tilt)
-SWIVELS = (0.0, -25.0, 25.0, -50.0, 50.0, -80.0, 80.0, -110.0, 110.0)
-TILTS = (0.0, 25.0, 50.0)
+SWIVELS = (0.0, -25.0, 25.0, -50.0, 50.0, -80.0, 80.0)
+TILTS = (0.0, 30.0)
 SWIVEL_COST, TILT_COST = 0.3, 0.2
 #: vertical arcs (m) tried for a hand's path to and from a contact when the arm would pass through
 #: furniture, and their cost (mean depth-sum m per 0.1 m of arc)
