@@ -144,3 +144,20 @@ def test_reach_guidance_lands_the_hand_on_the_target():
     far = ReachGuidance(mean, std).frame(np.zeros(3), 0.0, np.array([3.0, 3.0, 1.0]), "right")
     same = far(torch.tensor(motion.reshape(1, 16, -1), dtype=torch.float32), torch.tensor([1]))
     np.testing.assert_allclose(same.numpy().reshape(16, 28, 3), motion[0], atol=1e-6)
+
+
+def test_seat_guidance_moves_only_the_lowered_body():
+    from hsi_sim.rollout.guidance import SeatGuidance
+    mean, std = np.zeros((28, 3)), np.ones((28, 3))
+    pose = BodyShape.default().rest - BodyShape.default().rest[0] * (1, 1, 0)
+    motion = np.repeat(pose[None], 16, axis=0)
+    drop = np.r_[np.zeros(6), np.linspace(0, 0.35, 5), np.full(5, 0.35)]  # stand, then sit 0.35 m lower
+    motion[:, :, 2] -= drop[:, None]
+    motion[:, :, :2] += np.linspace(0, 0.3, 16)[:, None, None] * np.array([1.0, 0.0])  # drifting forward
+    target = np.array([0.5, 0.1])
+    g = SeatGuidance(mean, std).frame(np.zeros(3), 0.0, target, 0.6)
+    out = g(torch.tensor(motion.reshape(1, 16, -1), dtype=torch.float32), torch.tensor([1])).numpy().reshape(16, 28, 3)
+    np.testing.assert_allclose(out[:6], motion[:6], atol=1e-6)  # standing frames (and the history) unchanged
+    np.testing.assert_allclose(out[-1, sk.PELVIS, :2], target, atol=1e-5)  # seated: the pelvis on the goal
+    np.testing.assert_allclose(out[-1] - out[-1, sk.PELVIS], motion[-1] - motion[-1, sk.PELVIS], atol=1e-5)  # rigid
+    np.testing.assert_allclose(out[..., 2], motion[..., 2], atol=1e-6)  # heights untouched

@@ -9,7 +9,8 @@ min(path length left, 0.8 m) — measured worse with the default policy, whose t
 carry the stage goal, see docs/results.md); the
 generator samples the window (history kept exactly, hand-penetration guidance in the last
 denoising steps, and for reach / release the predicted hand pulled onto its target there,
-``guidance.ReachGuidance``); its 14 new frames are appended and upsampled to the output's 30 fps (linear
+``guidance.ReachGuidance``, and for sit / lie down the lowered body onto its pelvis goal,
+``guidance.SeatGuidance``); its 14 new frames are appended and upsampled to the output's 30 fps (linear
 between the 10 fps frames); the stage scheduler gives p(stage ends).
 
 Stage ends and success:
@@ -40,7 +41,7 @@ from hsi_sim.conditions.voxels import LOCOMOTION, LOCOMOTION_LOOKAHEAD, DynamicS
 from hsi_sim.corpus.format import STAGES
 from hsi_sim.errors import UserError
 from hsi_sim.planner.stages import Stage
-from hsi_sim.rollout.guidance import HandGuidance, ReachGuidance, compose
+from hsi_sim.rollout.guidance import HandGuidance, ReachGuidance, SeatGuidance, compose
 from hsi_sim.rollout.objects import ObjectTracker
 from hsi_sim.rollout.policy import Policy
 from hsi_sim.scene import Scene
@@ -49,6 +50,7 @@ from hsi_sim.scene.navigation import remaining_length
 OUT_FPS = 30.0
 FINGER = {"left": sk.INDEX["left_index1"], "right": sk.INDEX["right_index1"]}
 REACHED_M = 0.20  # the paper's "time used" threshold for reaching
+SEAT_HEIGHTS = {"sit_down": 0.6, "lie_down": 0.65}  # pelvis height (m) from which seat guidance holds fully
 
 
 @dataclass
@@ -66,6 +68,7 @@ class RolloutSettings:
     straight_line: bool = False  # locomotion heads straight for the goal, no path (the scene-blind baseline)
     subgoals: bool = False  # steer locomotion by path sub-goals instead of the stage goal (see the docstring)
     reach_guidance: bool = True  # pull the predicted hand onto reach / release targets (guidance.ReachGuidance)
+    seat_guidance: bool = True  # pull the sitting / lying body onto its pelvis goal (guidance.SeatGuidance)
 
 
 @dataclass
@@ -129,6 +132,8 @@ class RolloutEngine:
             if settings.guidance and g.sampler.guide_steps > 0 else None
         self.reach = ReachGuidance(g.mean.numpy(), g.std.numpy(), history=self.cfg.history) \
             if settings.reach_guidance and g.sampler.guide_steps > 0 else None
+        self.seat = SeatGuidance(g.mean.numpy(), g.std.numpy(), history=self.cfg.history) \
+            if settings.seat_guidance and g.sampler.guide_steps > 0 else None
         self.generator = torch.Generator().manual_seed(settings.seed)
         self.step = int(round(OUT_FPS / self.cfg.fps))
 
@@ -186,7 +191,10 @@ class RolloutEngine:
         reach = None
         if self.reach is not None and stage.kind in ("reach", "release") and stage.hand_goal is not None:
             reach = self.reach.frame(origin, yaw, self._hand_target(stage), stage.hand or "right")
-        guide = compose(self.guidance.frame(origin, yaw) if self.guidance is not None else None, reach)
+        seat = None
+        if self.seat is not None and stage.motion_type in SEAT_HEIGHTS and stage.pelvis_goal is not None:
+            seat = self.seat.frame(origin, yaw, stage.pelvis_goal, SEAT_HEIGHTS[stage.motion_type])
+        guide = compose(self.guidance.frame(origin, yaw) if self.guidance is not None else None, reach, seat)
         canon_hist = sk.to_frame(hist[None], origin[None], np.array([yaw]))
         window = self.policy.generator.sample(canon_hist, cond, self.generator, guide)[0].astype(np.float64)
         t2 = time.perf_counter()

@@ -119,3 +119,37 @@ def compose(*guides):
             x0 = g(x0, t)
         return x0
     return guide
+
+
+class SeatGuidance:
+    """Goal guidance for sitting and lying down, in the last denoising steps.
+
+    The predicted body of frame k moves horizontally by w_k (g − p_k), p_k the pelvis (x, y), g the
+    stage's pelvis goal (world, m), w_k = clip((h_up − h_k) / (h_up − h_down), 0, 1) from the pelvis
+    height h_k (standing ``h_up`` 0.85 m, seated / lying ``h_down``): nothing while standing, the
+    pelvis onto the goal once down. Only when the prediction comes within ``radius`` of the goal."""
+
+    def __init__(self, mean: np.ndarray, std: np.ndarray, radius: float = 0.5, history: int = 2,
+                 h_up: float = 0.85) -> None:
+        self.mean, self.std = np.asarray(mean, np.float32), np.asarray(std, np.float32)
+        self.radius, self.history, self.h_up = float(radius), int(history), float(h_up)
+        self.target, self.h_down = None, 0.6
+
+    def frame(self, origin: np.ndarray, yaw: float, target: np.ndarray | None, h_down: float) -> "SeatGuidance":
+        self.h_down = float(h_down)
+        self.target = None if target is None else sk.to_frame(
+            np.r_[np.asarray(target, np.float64)[:2], 0.0][None, None], np.asarray(origin, np.float64), float(yaw))[0, 0, :2]
+        return self
+
+    def __call__(self, x0: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
+        if self.target is None:
+            return x0
+        b, w, _ = x0.shape
+        motion = x0.detach().numpy().reshape(b, w, sk.NUM_JOINTS, 3) * self.std + self.mean
+        pelvis = motion[:, self.history:, sk.PELVIS]  # (b, w - h, 3) canonical
+        gap = self.target - pelvis[..., :2]
+        weight = np.clip((self.h_up - pelvis[..., 2]) / (self.h_up - self.h_down), 0.0, 1.0)
+        weight = np.where(np.linalg.norm(gap, axis=-1).min(axis=1, keepdims=True) <= self.radius, weight, 0.0)
+        motion[:, self.history:, :, :2] += (weight[..., None] * gap)[:, :, None, :]
+        out = (motion - self.mean) / self.std
+        return torch.as_tensor(out.reshape(b, w, -1), dtype=x0.dtype)
