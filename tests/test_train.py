@@ -205,5 +205,17 @@ def test_torchrun_two_processes(corpus_dir, tmp_path):
                         "generator", "--corpus", str(corpus_dir), "--eval-corpus", str(corpus_dir), "--out",
                         str(tmp_path / "pol"), "--preset", "tiny", "--steps", "4", "--workers", "1"],
                        capture_output=True, text=True, timeout=600, env=env)
-    assert r.returncode == 0, r.stderr[-3000:]
+    assert r.returncode == 0, [line for line in r.stderr.splitlines() if "hsi-sim" in line or "Error" in line][:5]
     assert json.loads((tmp_path / "pol" / "generator.json").read_text())["info"]["step"] == 4
+
+
+def test_train_reads_a_lingo_release(tmp_path, monkeypatch):
+    """The same command trains on the LINGO release format (the fixture of test_lingo)."""
+    from test_lingo import write_fixture
+    monkeypatch.setenv("HSI_SIM_CACHE", str(tmp_path / "cache"))
+    write_fixture(tmp_path / "lingo")
+    out = tmp_path / "pol"
+    assert main(["train", "generator", "--corpus", str(tmp_path / "lingo"), "--eval-corpus", str(tmp_path / "lingo"),
+                 "--out", str(out), "--preset", "tiny", "--steps", "5", "--workers", "1"]) == 0
+    info = json.loads((out / "generator.json").read_text())["info"]
+    assert info["step"] == 5 and info["train_windows"] > 0

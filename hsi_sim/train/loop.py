@@ -45,7 +45,7 @@ def learning_rate(step: int, cfg: TrainConfig) -> float:
     return cfg.lr * (0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * frac)))
 
 
-def _distributed() -> tuple[int, int]:
+def distributed() -> tuple[int, int]:
     """(rank, world size); initializes the process group under torchrun."""
     world = int(os.environ.get("WORLD_SIZE", "1"))
     if world <= 1:
@@ -66,7 +66,7 @@ def train(task, train: WindowBatches, val: WindowBatches, stats: dict, out: str 
     """Train ``task``'s network on ``train`` batches; see the module docstring."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    rank, world = _distributed()
+    rank, world = distributed()
     device = torch.device(f"cuda:{int(os.environ.get('LOCAL_RANK', 0))}" if torch.cuda.is_available() else "cpu")
     torch.manual_seed(cfg.seed)
     model = task.build().to(device)

@@ -22,10 +22,10 @@ from hsi_sim.corpus.windows import WindowSpec, compute_stats
 from hsi_sim.errors import UserError
 from hsi_sim.model.checkpoint import read_meta
 from hsi_sim.model.config import load_config, to_dict
-from hsi_sim.train.loop import RunResult, train
+from hsi_sim.train.loop import RunResult, distributed, train
 from hsi_sim.train.model_card import write_model_card
 from hsi_sim.train.tasks import GeneratorTask, SchedulerTask
-from hsi_sim.train.window_cache import WindowBatches, window_cache
+from hsi_sim.train.window_cache import WindowBatches, open_corpus, window_cache
 
 KINDS = ("generator", "scheduler")
 START_POSE = "start_pose.json"
@@ -51,9 +51,8 @@ def train_policy(kind: str, corpus: str | os.PathLike, eval_corpus: str | os.Pat
     if kind not in KINDS:
         raise UserError(f"unknown network {kind!r}; train one of: {', '.join(KINDS)}")
     corpus, eval_corpus, out = Path(corpus), Path(eval_corpus), Path(out)
-    for c in (corpus, eval_corpus):
-        if not (c / "index.json").is_file():
-            raise UserError(f"{c} is not a corpus folder (no index.json); build it with `hsi-sim corpus build`")
+    train_corpus, _ = open_corpus(corpus)  # our corpus or a LINGO release; a clear error otherwise
+    open_corpus(eval_corpus)
     cfgs = load_config(preset, config_file)
     tcfg = cfgs["train"]
     if steps is not None or max_hours is not None:
@@ -63,12 +62,17 @@ def train_policy(kind: str, corpus: str | os.PathLike, eval_corpus: str | os.Pat
     net_cfg = cfgs[kind]
     torch.set_num_threads(max(1, os.cpu_count() or 1))
     t0 = time.time()
-    train_data = window_cache(corpus, tcfg.window_stride, workers, net_cfg.text_encoder, progress)
-    val_data = window_cache(eval_corpus, tcfg.eval_stride, workers, net_cfg.text_encoder, progress)
+    rank, world = distributed()
+    if world > 1 and rank != 0:  # under torchrun the first process builds the caches, the others read them
+        torch.distributed.barrier()
+    train_data = window_cache(corpus, tcfg.window_stride, workers, net_cfg.text_encoder, progress and rank == 0)
+    val_data = window_cache(eval_corpus, tcfg.eval_stride, workers, net_cfg.text_encoder, progress and rank == 0)
+    if world > 1 and rank == 0:
+        torch.distributed.barrier()
     if resume and (out / f"{kind}.json").is_file():
         stats = read_meta(out, kind)["stats"]
     else:
-        stats = compute_stats(Corpus.load(corpus), WindowSpec(stride=tcfg.window_stride))
+        stats = compute_stats(train_corpus, WindowSpec(stride=tcfg.window_stride))
     if kind == "generator":
         task = GeneratorTask(net_cfg, tcfg.velocity_loss)
     else:
@@ -76,14 +80,14 @@ def train_policy(kind: str, corpus: str | os.PathLike, eval_corpus: str | os.Pat
         task = SchedulerTask(net_cfg, pos_weight=(1 - pos) / max(pos, 1e-6))
     info = {"corpus": str(corpus), "eval_corpus": str(eval_corpus), "preset": preset, "config_file": config_file,
             "command": command or " ".join(sys.argv), "train_windows": int(len(train_data["motion"])),
-            "eval_windows": int(len(val_data["motion"])), "corpus_hours": Corpus.load(corpus).hours,
+            "eval_windows": int(len(val_data["motion"])), "corpus_hours": train_corpus.hours,
             "parameters": int(sum(p.numel() for p in task.build().parameters())),
             "machine": f"{platform.machine()}, {os.cpu_count()} CPU cores"
                        + (f", {torch.cuda.get_device_name(0)}" if torch.cuda.is_available() else ""),
             "torch": torch.__version__, "cache_seconds": round(time.time() - t0, 1)}
     out.mkdir(parents=True, exist_ok=True)
-    if not (out / START_POSE).is_file():
-        write_start_pose(Corpus.load(corpus), out)
+    if rank == 0 and not (out / START_POSE).is_file():
+        write_start_pose(train_corpus, out)
     train_batches = WindowBatches(train_data, stats, mirror=tcfg.mirror)
     val_batches = WindowBatches(val_data, stats, mirror=False)
 

@@ -1,5 +1,7 @@
 """Training windows computed once and kept as arrays, so CPU training spends its time on the net.
 
+A corpus is one of our corpus folders or a LINGO release folder (``corpus.lingo``), read alike.
+
 :func:`window_cache` turns every ``stride``-th window of a corpus (``corpus.windows``) into
 arrays: raw canonical motion (N, W, 28, 3) float32 metres, the dual voxels bit-packed (N, 8192)
 uint8, progress, stage, goals and flags, the scheduler label, and the segment of each window.
@@ -36,20 +38,52 @@ _FIELDS = ("progress", "stage", "hand_goal", "has_hand_goal", "pelvis_goal", "ha
            "need_scene")
 
 
+def is_lingo_release(folder: str | os.PathLike) -> bool:
+    """A LINGO release folder (``human_joints_aligned.npy`` ...) rather than one of our corpora."""
+    return (Path(folder) / "human_joints_aligned.npy").is_file()
+
+
+def open_corpus(folder: str | os.PathLike) -> tuple[Corpus, dict | None]:
+    """(corpus, occupancy grids by scene name or None) of our corpus folder or a LINGO release folder."""
+    folder = Path(folder)
+    if is_lingo_release(folder):
+        from hsi_sim.corpus.lingo import load_lingo
+        try:
+            return load_lingo(folder)
+        except ValueError as e:
+            raise UserError(str(e)) from None
+    if not (folder / "index.json").is_file():
+        raise UserError(f"{folder} is not a corpus folder (no index.json) nor a LINGO release "
+                        "(no human_joints_aligned.npy); build one with `hsi-sim corpus build`")
+    return Corpus.load(folder), None
+
+
 def _cache_key(folder: Path, spec: WindowSpec, encoder: str) -> str:
     h = hashlib.sha1()
-    h.update((folder / "index.json").read_bytes())
-    st = (folder / "arrays.npz").stat()
-    h.update(f"{st.st_size}|{CACHE_VERSION}|{encoder}|{spec}".encode())
+    files = sorted(p for p in folder.rglob("*") if p.is_file()) if is_lingo_release(folder) \
+        else [folder / "index.json", folder / "arrays.npz"]
+    for p in files:
+        st = p.stat()
+        h.update(f"{p.relative_to(folder)}|{st.st_size}|{st.st_mtime_ns}".encode())
+    if not is_lingo_release(folder):
+        h.update((folder / "index.json").read_bytes())
+    h.update(f"{CACHE_VERSION}|{encoder}|{spec}".encode())
     return h.hexdigest()[:16]
 
 
 _WORKER: dict = {}
 
 
+def _dataset(folder: str, spec: WindowSpec) -> CorpusWindows:
+    corpus, grids = open_corpus(folder)
+    if grids is None:
+        return CorpusWindows(folder, spec, normalize=False, mirror=False)
+    return CorpusWindows(corpus, spec, normalize=False, mirror=False, grids=grids)
+
+
 def _init_worker(folder: str, spec: WindowSpec) -> None:
     torch.set_num_threads(1)
-    _WORKER["ds"] = CorpusWindows(folder, spec, normalize=False, mirror=False)
+    _WORKER["ds"] = _dataset(folder, spec)
 
 
 def _compute(rows: np.ndarray) -> dict[str, np.ndarray]:
@@ -90,8 +124,7 @@ def window_cache(folder: str | os.PathLike, stride: int, workers: int = 2, encod
                  progress: bool = True) -> dict[str, np.ndarray]:
     """The cached arrays of corpus ``folder`` at window ``stride`` (built on first use)."""
     folder = Path(folder)
-    if not (folder / "index.json").is_file():
-        raise UserError(f"{folder} is not a corpus folder (no index.json); build one with `hsi-sim corpus build`")
+    open_corpus(folder) if not (folder / "index.json").is_file() else None  # a clear error for other folders
     spec = WindowSpec(stride=stride)
     key = _cache_key(folder, spec, encoder)
     out_dir = paths.cache_dir() / "windows"
@@ -103,7 +136,7 @@ def window_cache(folder: str | os.PathLike, stride: int, workers: int = 2, encod
         data["texts"] = json.loads(str(data.pop("texts_json")))
         return data
 
-    ds = CorpusWindows(folder, spec, normalize=False, mirror=False)
+    ds = _dataset(str(folder), spec)
     n = len(ds)
     if n == 0:
         raise UserError(f"corpus {folder} has no training window (sequences shorter than {spec.span} frames)")
