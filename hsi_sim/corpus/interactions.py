@@ -30,7 +30,9 @@ takes; held poses breathe (:func:`hsi_sim.corpus.keyposes.breathe`).
   is on the target at the contact frame; the character steps first when the target is not in
   front of it. A picked object follows the hand rigidly after contact,
   ``T_obj(t) = T_hand(t) T_hand(c)^-1 T_obj(c)``; a put-down object is held upright and released
-  at the place target.
+  at the place target. Given the scene's SDF (``sdf``), stance, elbow swivel, hand tilt, the
+  hand's arc over furniture, the free arm and the carry position are chosen on skin depth
+  (:mod:`hsi_sim.corpus.clearance`; docs/corpus.md "Out of the furniture").
 - In-place actions (:data:`ACTIONS`): clip-based ones (drink: CMU 79_38; wave, raise a hand:
   Bandai-Namco dataset-2; bow: dataset-1 "normal") are re-headed onto the start stance and blended
   in from / out to the start pose; procedural ones are key-pose scripts
