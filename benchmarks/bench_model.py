@@ -5,7 +5,9 @@
 - ``window_ms_release``: the release preset (8 layers, width 512, 100 DDPM steps), median of 5,
   in the same run, so ``window_speedup_default_vs_release`` is a ratio measured on one machine state.
 - ``scheduler_ms``: one stage-scheduler evaluation of a window (default preset).
-Weights are freshly initialised: the timing does not depend on their values."""
+Weights are freshly initialised: the timing does not depend on their values. Torch runs one
+intra-op thread, the rollout's setting (``RolloutSettings.threads``): at batch 1 a second thread
+costs more in hand-offs than it gains (``window_ms_default_2_threads``, same run)."""
 
 from __future__ import annotations
 
@@ -18,7 +20,8 @@ from hsi_sim.model.denoiser import MotionDenoiser
 from hsi_sim.model.generator import MotionGenerator
 from hsi_sim.model.stage_scheduler import StageScheduler
 
-METRICS = ("window_ms_default", "window_ms_release", "window_speedup_default_vs_release", "scheduler_ms")
+METRICS = ("window_ms_default", "window_ms_release", "window_speedup_default_vs_release", "scheduler_ms",
+           "window_ms_default_2_threads")
 
 
 def _conditions(cfg) -> dict:
@@ -40,6 +43,10 @@ def _window_ms(preset: str, repeats: int) -> float:
 
 
 def run() -> list[Result]:
+    threads = torch.get_num_threads()
+    torch.set_num_threads(2)
+    default_2 = _window_ms("default", 20)
+    torch.set_num_threads(1)
     default = _window_ms("default", 20)
     release = _window_ms("release", 5)
     cfg = PRESETS["default"]["scheduler"]
@@ -47,9 +54,11 @@ def run() -> list[Result]:
     x, text, prog = torch.randn(1, cfg.frames, cfg.joints * 3), torch.randn(1, cfg.text_dim), torch.tensor([42])
     with torch.no_grad():
         sched = 1000.0 * median_seconds(lambda: net(x, text, prog), repeats=50, warmup=5)
+    torch.set_num_threads(threads)
     return [
         Result("window_ms_default", default, "ms", "lower", 50.0),
         Result("window_ms_release", release, "ms", "lower"),
         Result("window_speedup_default_vs_release", release / default, "x", "higher"),
         Result("scheduler_ms", sched, "ms", "lower"),
+        Result("window_ms_default_2_threads", default_2, "ms", "lower"),
     ]

@@ -69,6 +69,7 @@ class RolloutSettings:
     subgoals: bool = False  # steer locomotion by path sub-goals instead of the stage goal (see the docstring)
     reach_guidance: bool = True  # pull the predicted hand onto reach / release targets (guidance.ReachGuidance)
     seat_guidance: bool = True  # pull the sitting / lying body onto its pelvis goal (guidance.SeatGuidance)
+    threads: int | None = 1  # torch intra-op threads (batch-1 windows: 1 thread 38 ms, 2 threads 72 ms measured)
 
 
 @dataclass
@@ -119,6 +120,8 @@ def start_pose(pose: np.ndarray, xy: np.ndarray, heading: float) -> np.ndarray:
 class RolloutEngine:
     def __init__(self, scene: Scene, policy: Policy, settings: RolloutSettings = RolloutSettings()) -> None:
         self.scene, self.policy, self.settings = scene, policy, settings
+        if settings.threads is not None:
+            torch.set_num_threads(settings.threads)
         self.cfg = policy.generator.cfg
         self.grid = scene.grid()
         self.nav = scene.walkable(0.25)

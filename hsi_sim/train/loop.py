@@ -1,5 +1,5 @@
 """The training loop shared by both networks: AdamW, warm-up + cosine LR, EMA, validation,
-checkpoints that resume exactly, a wall-clock budget, Ctrl-C safety, optional torchrun DDP.
+checkpoints that resume exactly, a wall-clock budget, Ctrl-C / SIGTERM safety, optional torchrun DDP.
 
 Randomness is a pure function of (seed, step): the batch rows and paraphrases come from
 ``np.random.default_rng([seed, step])``, the noise from a torch generator seeded with the same
@@ -14,6 +14,7 @@ import copy
 import json
 import math
 import os
+import signal
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -54,6 +55,17 @@ def distributed() -> tuple[int, int]:
     if not dist.is_initialized():
         dist.init_process_group("nccl" if torch.cuda.is_available() else "gloo")
     return dist.get_rank(), world
+
+
+def _stop_on_sigterm():
+    """SIGTERM (a job scheduler, `kill`) stops training like Ctrl-C: checkpoint, then exit. Returns
+    the previous handler (None off the main thread, where handlers cannot be set)."""
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+    try:
+        return signal.signal(signal.SIGTERM, handler)
+    except ValueError:
+        return None
 
 
 def _to(batch: dict, device: torch.device) -> dict:
@@ -105,6 +117,7 @@ def train(task, train: WindowBatches, val: WindowBatches, stats: dict, out: str 
             on_checkpoint(step, seconds, validation)
 
     bar = tqdm(total=cfg.steps, initial=step, desc=f"train {task.kind}", unit="step", disable=not progress or rank)
+    previous = _stop_on_sigterm()
     model.train()
     finished = step >= cfg.steps
     try:
@@ -147,4 +160,6 @@ def train(task, train: WindowBatches, val: WindowBatches, stats: dict, out: str 
         raise
     finally:
         bar.close()
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
     return RunResult(step, finished, spent + time.time() - start_wall, validation, history)

@@ -49,6 +49,9 @@ def write_model_card(folder: str | Path) -> Path:
         path = folder / f"{kind}.json"
         if path.is_file():
             lines += _section(kind, json.loads(path.read_text()))
+    notes = folder / "NOTES.md"
+    if notes.is_file():  # what the files cannot say (e.g. where the training corpus lives now)
+        lines += ["## Notes", "", notes.read_text().strip(), ""]
     lines += ["## Data and licence", "", LICENCE, ""]
     path = folder / "README.md"
     atomic_write_text(path, "\n".join(lines))
