@@ -235,8 +235,6 @@ def pick_and_place(policy, trials: int, seed: int) -> dict:
                 rows.append({"scene": name, "success": False, "error": str(e)})
                 bar.update(1)
                 continue
-            rel = next((r for r in engine.objects.releases if r.name == plan.stages[1].target), None) \
-                if len(plan.stages) > 1 else None
             target = next((s.target for s in plan.stages if s.kind == "reach"), None)
             support = next((s.support for s in plan.stages if s.kind == "release"), None)
             rel = next((r for r in engine.objects.releases if r.name == target), None)

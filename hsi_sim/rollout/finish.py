@@ -24,7 +24,7 @@ def finish(scene: Scene, state: RolloutState, meta: dict, checks: bool = True) -
     joints = np.stack(state.joints[:n])
     fit = Retargeter(scene.humanoid).solve(joints)
     t1 = time.perf_counter()
-    moved = sorted({h.name for h in _grasps(state)})
+    moved = sorted({r.stage.target for r in state.stages if r.grasp_frame is not None and r.stage.target})
     obj = np.stack([[state.object_poses[t][m] for m in moved] for t in range(n)]) if moved else None
     stage = np.full(n, -1, np.int32)
     for k, r in enumerate(state.stages):
@@ -46,15 +46,6 @@ def finish(scene: Scene, state: RolloutState, meta: dict, checks: bool = True) -
                                               "checks_s": round(t3 - t2, 3),
                                               "ik_mean_error_mm": round(fit.mean_error_mm, 3)})
     return ep
-
-
-def _grasps(state: RolloutState):
-    from hsi_sim.rollout.objects import Held
-    out: list[Held] = []
-    for r in state.stages:
-        if r.grasp_frame is not None and r.stage.target:
-            out.append(Held(r.stage.target, r.stage.hand or "right", np.eye(4), r.grasp_frame))
-    return out
 
 
 def _is_library(scene: Scene) -> bool:
