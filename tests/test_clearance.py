@@ -45,6 +45,7 @@ def test_scene_sdf_takes_the_nearer_of_walls_and_furniture():
     assert np.allclose(d, [1.0, 0.1, -0.2])
 
 
+@mocap  # the relaxed standing pose is a frame of a real clip
 def test_skin_depth_is_zero_in_the_open_and_grows_inside():
     pose = ia.rest_pose((0.0, 0.0), 0.0)[None]
     assert cl.skin_depth(pose, boxes_sdf(((2.0, 2.0, 0.0), (3.0, 3.0, 1.0))))[0] == 0.0
