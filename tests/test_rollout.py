@@ -161,3 +161,23 @@ def test_seat_guidance_moves_only_the_lowered_body():
     np.testing.assert_allclose(out[-1, sk.PELVIS, :2], target, atol=1e-5)  # seated: the pelvis on the goal
     np.testing.assert_allclose(out[-1] - out[-1, sk.PELVIS], motion[-1] - motion[-1, sk.PELVIS], atol=1e-5)  # rigid
     np.testing.assert_allclose(out[..., 2], motion[..., 2], atol=1e-6)  # heights untouched
+
+
+def test_ctrl_c_inside_a_stage_keeps_it_in_the_record(scene, tiny_policy):
+    engine = RolloutEngine(scene, tiny_policy, RolloutSettings(seed=0, max_stage_s=10.0))
+    nav = scene.walkable(0.25)
+    state = engine.begin(_pose_at(nav.nearest_walkable(np.array([0.0, 0.0]), 3.0)))
+    calls = []
+    original = engine._window
+
+    def interrupt_third(*a, **k):
+        calls.append(1)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return original(*a, **k)
+
+    engine._window = interrupt_third
+    with pytest.raises(KeyboardInterrupt):
+        engine.run(state, [Stage("hand_held", "bow", "bow", need_scene=False)])
+    assert len(state.stages) == 1 and state.stages[0].reason == "interrupted"
+    assert state.stages[0].end == len(state.joints) == len(state.object_poses) == 1 + 2 * 42

@@ -252,7 +252,7 @@ class RolloutEngine:
         if s.max_windows is not None:
             max_windows, limit_s = s.max_windows, s.max_windows * (self.cfg.frames - self.cfg.history) / self.cfg.fps
         progress, after_event = 0, None
-        closest = np.inf
+        self._current = res
         for k in range(max_windows):
             pelvis = state.joints10[-1][sk.PELVIS, :2]
             subgoal = None if path is None else self._steer(pelvis, path) if s.subgoals else path[-1]
@@ -267,8 +267,6 @@ class RolloutEngine:
             state.joints.extend(fine)
             if event and after_event is None:
                 after_event = k
-            if res.closest_m is not None:
-                closest = min(closest, res.closest_m)
             end = p >= self.policy.threshold
             last = state.joints[-1]
             if stage.kind == LOCOMOTION:
@@ -393,7 +391,16 @@ class RolloutEngine:
         """Run ``stages`` in order from ``state``; a failed stage skips the rest. ``progress(stage_result)``
         is called after each stage. On Ctrl-C the state keeps what was generated (re-raised)."""
         for stage in stages:
-            res = self.run_stage(state, stage)
+            self._current = None
+            try:
+                res = self.run_stage(state, stage)
+            except KeyboardInterrupt:  # keep the stage in progress in the record, marked as such
+                if self._current is not None:
+                    n = min(len(state.joints), len(state.object_poses))
+                    del state.joints[n:], state.object_poses[n:]
+                    self._current.end, self._current.reason = n, "interrupted"
+                    state.stages.append(self._current)
+                raise
             state.stages.append(res)
             if progress is not None:
                 progress(res)
