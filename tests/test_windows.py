@@ -311,3 +311,22 @@ def test_dataloader_batches(plain):
     assert isinstance(batch["text"], list) and len(batch["text"]) == 8
     back = mirror_item(mirror_item(batch))
     assert torch.equal(back["motion"], batch["motion"]) and back["text"] == batch["text"]
+
+
+def test_path_locomotion_goal_matches_the_stage_goal_in_the_open(world):
+    """WindowSpec(locomotion_goal="path"): on a free straight walk the rollout's steering point is
+    the stage goal's direction and length, and other stages keep their goals."""
+    stage = CorpusWindows(world[False], normalize=False)
+    path = CorpusWindows(world[False], WindowSpec(locomotion_goal="path"), normalize=False)
+    seen = 0
+    for i in range(0, len(stage), 7):
+        a, b = stage[i], path[i]
+        if STAGES[int(a["stage"])] == "locomotion":
+            seen += 1
+            torch.testing.assert_close(b["pelvis_goal"], a["pelvis_goal"], atol=0.06, rtol=0.0)
+        else:
+            torch.testing.assert_close(b["pelvis_goal"], a["pelvis_goal"])
+        torch.testing.assert_close(b["motion"], a["motion"])
+    assert seen > 0
+    with pytest.raises(ValueError, match="locomotion_goal"):
+        WindowSpec(locomotion_goal="straight")

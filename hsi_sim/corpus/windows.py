@@ -20,7 +20,10 @@ Labels and conditions of a window in segment ``seg``:
   45``), else 0. ``end_range`` is the frame from which the stage may be considered finished, so
   a window that begins after it is positive too (the release's rule ``end_range <= end_idx``):
   the labels of a stage are 0 ... 0 1 ... 1, never 1 then 0.
-- goals in the canonical frame: ``hand_goal`` (3,) = the segment's index-finger target;
+- goals in the canonical frame: ``hand_goal`` (3,) = the segment's index-finger target
+  (``WindowSpec.locomotion_goal`` "path": a locomotion window's pelvis goal is the rollout's
+  steering point instead, ``navigation.steering_point`` on the path from the first frame's pelvis
+  to the segment's goal, so training and rollout see the same thing);
   ``pelvis_goal`` (2,) = the segment's pelvis goal, for locomotion the direction towards it of
   length min(distance, 0.8 m) from the first frame's pelvis (DESIGN.md); both zero, with their
   flags False, when the segment has none and always for ``hand_held`` stages.
@@ -83,6 +86,7 @@ class WindowSpec:
     history: int = 2
     stride: int = 1
     grid: LocalGridSpec = LocalGridSpec()
+    locomotion_goal: str = "stage"  # "stage": the segment's goal; "path": a sub-goal on the walkable map's path
 
     def __post_init__(self) -> None:
         ratio = self.source_fps / self.fps
@@ -92,6 +96,8 @@ class WindowSpec:
             raise ValueError(f"need 0 < history < frames, got history {self.history}, frames {self.frames}")
         if self.stride < 1:
             raise ValueError(f"stride must be >= 1, got {self.stride}")
+        if self.locomotion_goal not in ("stage", "path"):
+            raise ValueError(f"locomotion_goal must be stage or path, got {self.locomotion_goal!r}")
 
     @property
     def step(self) -> int:
@@ -244,14 +250,30 @@ class _SceneVoxels:
     """A scene's voxelizer with one MjData for stamping dynamic objects (one per worker process)."""
 
     def __init__(self, scene: str, grid_spec: LocalGridSpec, grid: OccupancyGrid | None) -> None:
+        self._nav = None
         if grid is not None:  # a bare occupancy grid (e.g. a LINGO release scene): no dynamic objects
             self.model, self.data, self.qpos0 = None, None, None
+            self.grid = grid
             self.voxelizer = LocalVoxelizer(grid, grid_spec)
             return
         s = load_scene(scene)
         self.model, self.data = s.model, s.make_data()
         self.qpos0 = self.data.qpos.copy()
-        self.voxelizer = LocalVoxelizer(s.grid(), grid_spec, dynamic=DynamicStamp(s.model))
+        self.grid = s.grid()
+        self.voxelizer = LocalVoxelizer(self.grid, grid_spec, dynamic=DynamicStamp(s.model))
+
+    def steer(self, pelvis_xy: np.ndarray, goal_xy: np.ndarray) -> np.ndarray:
+        """The rollout's locomotion goal on this scene's walkable map (``navigation.steering_point``);
+        the goal itself when there is no path."""
+        from hsi_sim.errors import UserError
+        from hsi_sim.scene.navigation import WalkableMap, steering_point
+        if self._nav is None:
+            self._nav = WalkableMap.from_grid(self.grid, clearance=0.25)
+        try:
+            path = self._nav.shortest_path(pelvis_xy, goal_xy, snap=0.6)
+        except UserError:
+            return np.asarray(goal_xy, np.float64)
+        return steering_point(self._nav, pelvis_xy, path, 1.5, LOCOMOTION_LOOKAHEAD)
 
     def object_qpos(self, names: list[str]) -> np.ndarray:
         """qpos addresses (K,) of the free joints of the named bodies."""
@@ -279,15 +301,18 @@ class _SceneVoxels:
         return self.voxelizer.dual(pelvis_xy, heading, stage, goal_xy, self.data)
 
 
-def _goals(seg: Segment, origin: np.ndarray, yaw: float) -> tuple[np.ndarray, bool, np.ndarray, bool]:
-    """(hand goal (3,), has it, pelvis goal (2,), has it) in the canonical frame, metres."""
+def _goals(seg: Segment, origin: np.ndarray, yaw: float,
+           pelvis_goal: np.ndarray | None = None) -> tuple[np.ndarray, bool, np.ndarray, bool]:
+    """(hand goal (3,), has it, pelvis goal (2,), has it) in the canonical frame, metres;
+    ``pelvis_goal`` (x, y) replaces the segment's (a locomotion sub-goal)."""
     hand, pelvis = np.zeros(3), np.zeros(2)
     if seg.stage == HAND_HELD:
         return hand, False, pelvis, False
     if seg.hand_goal is not None:
         hand = sk.to_frame(np.asarray(seg.hand_goal, np.float64)[None, None], origin, yaw)[0, 0]
     if seg.pelvis_goal is not None:
-        pelvis = sk.to_frame(np.r_[seg.pelvis_goal, 0.0][None, None], origin, yaw)[0, 0, :2]
+        target = seg.pelvis_goal if pelvis_goal is None else pelvis_goal
+        pelvis = sk.to_frame(np.r_[target, 0.0][None, None], origin, yaw)[0, 0, :2]
         dist = float(np.linalg.norm(pelvis))
         if seg.stage == LOCOMOTION and dist > LOCOMOTION_LOOKAHEAD:
             pelvis = pelvis * (LOCOMOTION_LOOKAHEAD / dist)
@@ -361,9 +386,12 @@ class CorpusWindows(Dataset):
         flip = bool(rng.random() < 0.5) and self.mirror
 
         motion, origin, yaw = canonical_window(seq.joints, start, self.spec)
-        hand, has_hand, pelvis, has_pelvis = _goals(seg, origin, yaw)
         vox, adr = self._scene(s)
-        goal_xy = (np.asarray(seg.pelvis_goal) if seg.pelvis_goal is not None
+        steer = None
+        if self.spec.locomotion_goal == "path" and seg.stage == LOCOMOTION and seg.pelvis_goal is not None:
+            steer = vox.steer(origin[:2], np.asarray(seg.pelvis_goal, np.float64))
+        hand, has_hand, pelvis, has_pelvis = _goals(seg, origin, yaw, steer)
+        goal_xy = (steer if steer is not None else np.asarray(seg.pelvis_goal) if seg.pelvis_goal is not None
                    else np.asarray(seg.hand_goal)[:2] if seg.hand_goal is not None else None)
         poses = seq.object_pose[start] if seq.object_names else np.zeros((0, 7))
         voxels = as_channels(vox.dual(origin[:2], yaw, seg.stage, goal_xy, adr, poses))

@@ -25,7 +25,8 @@ class GeneratorConfig:
     current grid, 32 channels) or walkable (a flattened 32 x 32 free-floor map) — the paper's
     ablations; ``use_progress`` adds the progress-frame embedding to the text (its ablation);
     ``diffusion_steps`` T of training; ``sampler`` / ``sampler_steps`` the default sampling;
-    ``text_dropout`` the probability of dropping the text in training (classifier-free guidance)."""
+    ``text_dropout`` the probability of dropping the text in training (classifier-free guidance);
+    ``locomotion_goal`` what the locomotion goal of a window is (``corpus.windows.WindowSpec``)."""
 
     frames: int = 16
     history: int = 2
@@ -47,8 +48,11 @@ class GeneratorConfig:
     sampler: str = "ddim"
     sampler_steps: int = 10
     text_dropout: float = 0.1
+    locomotion_goal: str = "stage"  # the locomotion goal of the windows: the stage's goal, or "path" sub-goals
 
     def __post_init__(self) -> None:
+        if self.locomotion_goal not in ("stage", "path"):
+            raise UserError(f"locomotion_goal {self.locomotion_goal!r} is not one of stage, path")
         if self.scene_input not in SCENE_INPUTS:
             raise UserError(f"scene_input {self.scene_input!r} is not one of {', '.join(SCENE_INPUTS)}")
         if self.sampler not in SAMPLERS:

@@ -45,7 +45,7 @@ from hsi_sim.rollout.guidance import HandGuidance, ReachGuidance, SeatGuidance, 
 from hsi_sim.rollout.objects import ObjectTracker
 from hsi_sim.rollout.policy import Policy
 from hsi_sim.scene import Scene
-from hsi_sim.scene.navigation import remaining_length
+from hsi_sim.scene.navigation import steering_point
 
 OUT_FPS = 30.0
 FINGER = {"left": sk.INDEX["left_index1"], "right": sk.INDEX["right_index1"]}
@@ -66,7 +66,8 @@ class RolloutSettings:
     max_windows: int | None = None  # overrides every stage's length guard (benchmarks)
     hold_windows: int = 1  # windows the last stage of an episode goes on after it ended (it settles there)
     straight_line: bool = False  # locomotion heads straight for the goal, no path (the scene-blind baseline)
-    subgoals: bool = False  # steer locomotion by path sub-goals instead of the stage goal (see the docstring)
+    subgoals: bool | None = None  # steer locomotion by path sub-goals; None: as the policy was trained
+    # (GeneratorConfig.locomotion_goal "path"), else by the stage goal (see the docstring)
     reach_guidance: bool = True  # pull the predicted hand onto reach / release targets (guidance.ReachGuidance)
     seat_guidance: bool = True  # pull the sitting / lying body onto its pelvis goal (guidance.SeatGuidance)
     threads: int | None = 1  # torch intra-op threads (batch-1 windows: 1 thread 38 ms, 2 threads 72 ms measured)
@@ -255,7 +256,9 @@ class RolloutEngine:
         self._current = res
         for k in range(max_windows):
             pelvis = state.joints10[-1][sk.PELVIS, :2]
-            subgoal = None if path is None else self._steer(pelvis, path) if s.subgoals else path[-1]
+            steer = s.subgoals if s.subgoals is not None else self.cfg.locomotion_goal == "path"
+            subgoal = None if path is None else path[-1] if not steer or s.straight_line else \
+                steering_point(self.nav, pelvis, path, s.lookahead_m, LOCOMOTION_LOOKAHEAD)
             new10, p = self._window(state, stage, text, progress, subgoal)
             res.windows, res.end_probability = k + 1, p
             progress += (self.cfg.frames - self.cfg.history) * self.step
@@ -307,17 +310,6 @@ class RolloutEngine:
             res.progress += (self.cfg.frames - self.cfg.history) * self.step
             res.held_windows += 1
         res.end = len(state.joints)
-
-    def _steer(self, pelvis: np.ndarray, path: np.ndarray) -> np.ndarray:
-        """The locomotion goal for this window: towards the path's sub-goal (``WalkableMap.subgoal``,
-        ``lookahead_m``), as far as the path still goes (capped at 0.8 m by the goal encoding), so the
-        length keeps its training meaning, the distance left to walk, while the direction follows the path."""
-        sub = self.nav.subgoal(pelvis, path, self.settings.lookahead_m)
-        d = sub - pelvis
-        n = float(np.linalg.norm(d))
-        if n < 1e-6:
-            return sub
-        return pelvis + d / n * min(remaining_length(pelvis, path), LOCOMOTION_LOOKAHEAD)
 
     def _interaction_success(self, stage: Stage, pose: np.ndarray) -> tuple[bool, str]:
         h = float(pose[sk.PELVIS, 2])

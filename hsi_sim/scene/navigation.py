@@ -193,6 +193,20 @@ def remaining_length(position: np.ndarray, path: np.ndarray) -> float:
     return float((1 - t[k]) * seg[k] + seg[k + 1:].sum())
 
 
+def steering_point(nav: "WalkableMap", position: np.ndarray, path: np.ndarray, lookahead: float = 1.5,
+                   cap: float = 0.8) -> np.ndarray:
+    """A locomotion goal (2,) that follows ``path`` (K, 2): from ``position`` towards the path's
+    sub-goal (:meth:`WalkableMap.subgoal`, ``lookahead`` m), at a distance of min(path length left,
+    ``cap``) m — the direction of the path, the length of what is still to walk."""
+    p = np.asarray(position, np.float64)[:2]
+    sub = nav.subgoal(p, path, lookahead)
+    d = sub - p
+    n = float(np.linalg.norm(d))
+    if n < 1e-6:
+        return sub
+    return p + d / n * min(remaining_length(p, path), cap)
+
+
 def _densify(pts: np.ndarray, step: float) -> np.ndarray:
     out = [pts[0]]
     for a, b in zip(pts[:-1], pts[1:]):

@@ -65,8 +65,9 @@ def train_policy(kind: str, corpus: str | os.PathLike, eval_corpus: str | os.Pat
     rank, world = distributed()
     if world > 1 and rank != 0:  # under torchrun the first process builds the caches, the others read them
         torch.distributed.barrier()
-    train_data = window_cache(corpus, tcfg.window_stride, workers, net_cfg.text_encoder, progress and rank == 0)
-    val_data = window_cache(eval_corpus, tcfg.eval_stride, workers, net_cfg.text_encoder, progress and rank == 0)
+    goal = getattr(net_cfg, "locomotion_goal", "stage")
+    train_data = window_cache(corpus, tcfg.window_stride, workers, net_cfg.text_encoder, progress and rank == 0, goal)
+    val_data = window_cache(eval_corpus, tcfg.eval_stride, workers, net_cfg.text_encoder, progress and rank == 0, goal)
     if world > 1 and rank == 0:
         torch.distributed.barrier()
     if resume and (out / f"{kind}.json").is_file():

@@ -121,11 +121,11 @@ def _text_table(corpus: Corpus) -> tuple[list[str], np.ndarray, np.ndarray, np.n
 
 
 def window_cache(folder: str | os.PathLike, stride: int, workers: int = 2, encoder: str = "minilm",
-                 progress: bool = True) -> dict[str, np.ndarray]:
+                 progress: bool = True, locomotion_goal: str = "stage") -> dict[str, np.ndarray]:
     """The cached arrays of corpus ``folder`` at window ``stride`` (built on first use)."""
     folder = Path(folder)
     open_corpus(folder) if not (folder / "index.json").is_file() else None  # a clear error for other folders
-    spec = WindowSpec(stride=stride)
+    spec = WindowSpec(stride=stride, locomotion_goal=locomotion_goal)
     key = _cache_key(folder, spec, encoder)
     out_dir = paths.cache_dir() / "windows"
     out_dir.mkdir(parents=True, exist_ok=True)
