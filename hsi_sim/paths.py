@@ -45,3 +45,17 @@ def cache_dir() -> Path:
     p = Path(env).expanduser() if env else project_root() / ".cache"
     p.mkdir(parents=True, exist_ok=True)
     return p
+
+
+def writable_folder(path: str | os.PathLike) -> Path:
+    """``path`` created if needed and proven writable (a probe file), or a UserError naming it."""
+    from hsi_sim.errors import UserError
+    out = Path(path)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".write-test"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as e:
+        raise UserError(f"cannot write to the output folder {out} ({e.strerror}); choose another --out") from None
+    return out

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from hsi_sim.errors import UserError
+from hsi_sim.paths import writable_folder
 
 NAME = "compose"
 HELP = "a corpus-style interaction composed from real clips (needs the motion data): video, pictures, checks"
@@ -35,17 +36,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--shadows", action="store_true", help="render shadows")
     p.add_argument("--width", type=int, default=640)
     p.add_argument("--height", type=int, default=480)
-
-
-def _output_dir(path: Path) -> Path:
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-        probe = path / ".write-test"
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as exc:
-        raise UserError(f"cannot write to output folder {path} ({exc.strerror}); choose another with --out") from exc
-    return path
 
 
 def run(args: argparse.Namespace) -> int:
@@ -64,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
 
     if args.seconds <= 0 or args.width < 16 or args.height < 16:
         raise UserError("--seconds must be positive and --width/--height at least 16 pixels")
-    out = _output_dir(args.out)
+    out = writable_folder(args.out)
     if mocap_root() is None:
         raise UserError("no motion data found; set HSI_SIM_MOCAP to the mocap folder (README, 'Motion data')")
     load_scene(args.scene)  # a bad scene name or file fails here, before any work

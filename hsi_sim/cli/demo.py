@@ -32,11 +32,11 @@ def run(args: argparse.Namespace) -> int:
     from hsi_sim.cli.rollout import stage_printer, summary
     from hsi_sim.cli.run import read_episode_file
     from hsi_sim.render.video import FollowCamera, TrajectoryRenderer, caption, write_png
-    from hsi_sim.rollout.session import check_output, render_episode, run_episode
+    from hsi_sim.rollout.session import render_episode, run_episode
     from hsi_sim.scene import load_scene
 
     spec = read_episode_file(args.episode)
-    out = check_output(args.out)
+    out = paths.writable_folder(args.out)
     for k, s in enumerate(spec["steps"]):
         print(f"step {k + 1}: {s.text}")
     try:

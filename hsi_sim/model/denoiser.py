@@ -15,6 +15,7 @@ computed once per window and reused over all denoising steps."""
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 from torch import nn
 
@@ -24,6 +25,18 @@ from hsi_sim.model.scene_encoder import SceneEncoder, encoder_stack
 from hsi_sim.model.text import TextProgressToken, sinusoid
 
 CONDITION_TOKENS = 4
+
+
+def single_conditions(text: np.ndarray, progress: int, voxels: np.ndarray, stage: int, hand_goal: np.ndarray,
+                      has_hand_goal: bool, pelvis_goal: np.ndarray, has_pelvis_goal: bool,
+                      need_scene: bool) -> dict[str, torch.Tensor]:
+    """The condition dict (module docstring) of one window, as a batch of one, from numpy values."""
+    def b(a, dtype=torch.float32) -> torch.Tensor:
+        return torch.as_tensor(np.asarray(a), dtype=dtype)[None]
+    return {"text": b(text), "progress": b(progress, torch.int64), "voxels": b(voxels),
+            "stage": b(stage, torch.int64), "hand_goal": b(hand_goal), "has_hand_goal": b(has_hand_goal, torch.bool),
+            "pelvis_goal": b(pelvis_goal), "has_pelvis_goal": b(has_pelvis_goal, torch.bool),
+            "need_scene": b(need_scene, torch.bool)}
 
 
 class MotionDenoiser(nn.Module):

@@ -40,6 +40,7 @@ from hsi_sim import skeleton as sk
 from hsi_sim.conditions.voxels import LOCOMOTION, LOCOMOTION_LOOKAHEAD, DynamicStamp, LocalVoxelizer, as_channels
 from hsi_sim.corpus.format import STAGES
 from hsi_sim.errors import UserError
+from hsi_sim.model.denoiser import single_conditions
 from hsi_sim.planner.stages import Stage
 from hsi_sim.rollout.guidance import HandGuidance, ReachGuidance, SeatGuidance, compose
 from hsi_sim.rollout.objects import ObjectTracker
@@ -186,11 +187,8 @@ class RolloutEngine:
                    stage.hand_goal[:2] if stage.hand_goal is not None else None)
         self._set_objects()
         voxels = as_channels(self.voxelizer.dual(origin[:2], yaw, stage.kind, goal_xy, self.data)).astype(np.float32)
-        b = lambda a, dt=torch.float32: torch.as_tensor(np.asarray(a), dtype=dt)[None]  # noqa: E731
-        cond = {"text": torch.from_numpy(text[None]), "progress": b(progress, torch.int64), "voxels": b(voxels),
-                "stage": b(STAGES.index(stage.kind), torch.int64), "hand_goal": b(hand),
-                "has_hand_goal": b(has_hand, torch.bool), "pelvis_goal": b(pelvis),
-                "has_pelvis_goal": b(has_pelvis, torch.bool), "need_scene": b(stage.need_scene, torch.bool)}
+        cond = single_conditions(text, progress, voxels, STAGES.index(stage.kind), hand, has_hand, pelvis,
+                                 has_pelvis, stage.need_scene)
         t1 = time.perf_counter()
         reach = None
         if self.reach is not None and stage.kind in ("reach", "release") and stage.hand_goal is not None:

@@ -20,11 +20,25 @@ HAND_JOINTS = tuple(sk.INDEX[n] for n in ("left_wrist", "right_wrist", "left_ind
                                           "left_ring1", "right_ring1"))
 
 
-class HandGuidance:
+class _WindowEdit:
+    """What every guide shares: the sampler's normalized x0 (B, W, 28 · 3) <-> canonical joints (B, W, 28, 3) m."""
+
+    def __init__(self, mean: np.ndarray, std: np.ndarray) -> None:
+        self.mean, self.std = np.asarray(mean, np.float32), np.asarray(std, np.float32)
+
+    def _motion(self, x0: torch.Tensor) -> np.ndarray:
+        b, w, _ = x0.shape
+        return x0.detach().numpy().reshape(b, w, sk.NUM_JOINTS, 3) * self.std + self.mean
+
+    def _x0(self, motion: np.ndarray, like: torch.Tensor) -> torch.Tensor:
+        return torch.as_tensor(((motion - self.mean) / self.std).reshape(like.shape), dtype=like.dtype)
+
+
+class HandGuidance(_WindowEdit):
     def __init__(self, grid: OccupancyGrid, bounds: np.ndarray, mean: np.ndarray, std: np.ndarray,
                  margin: float = 0.005, step: float = 0.02) -> None:
+        super().__init__(mean, std)
         self.grid, self.bounds = grid, np.asarray(bounds, np.float64)
-        self.mean, self.std = np.asarray(mean, np.float32), np.asarray(std, np.float32)
         self.margin, self.h = float(margin), float(step)
         self.origin, self.yaw = np.zeros(3), 0.0
         self.moved = 0  # hand joints moved so far (a count for the episode record)
@@ -45,7 +59,7 @@ class HandGuidance:
 
     def __call__(self, x0: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
         b, w, _ = x0.shape
-        motion = x0.detach().numpy().reshape(b, w, sk.NUM_JOINTS, 3) * self.std + self.mean
+        motion = self._motion(x0)
         hands = motion[:, :, HAND_JOINTS]  # (b, w, k, 3) canonical
         world = sk.from_frame(hands.reshape(b, 1, -1, 3), np.broadcast_to(self.origin, (b, 3)), np.full(b, self.yaw))
         flat = world.reshape(-1, 3)
@@ -57,8 +71,7 @@ class HandGuidance:
         flat = flat + np.where(inside[:, None], (self.margin - d)[:, None] * n, 0.0)
         back = sk.to_frame(flat.reshape(b, 1, -1, 3), np.broadcast_to(self.origin, (b, 3)), np.full(b, self.yaw))[:, 0]
         motion[:, :, HAND_JOINTS] = back.reshape(b, w, len(HAND_JOINTS), 3)
-        out = (motion - self.mean) / self.std
-        return torch.as_tensor(out.reshape(b, w, -1), dtype=x0.dtype)
+        return self._x0(motion, x0)
 
 
 HAND_CHAINS = {side: tuple(sk.INDEX[f"{side}_{n}"] for n in ("wrist", "index1", "ring1"))
@@ -66,7 +79,7 @@ HAND_CHAINS = {side: tuple(sk.INDEX[f"{side}_{n}"] for n in ("wrist", "index1", 
                for side in ("left", "right")}
 
 
-class ReachGuidance:
+class ReachGuidance(_WindowEdit):
     """Goal guidance for reach and release stages, in the last denoising steps.
 
     With the predicted index knuckle's closest approach to the ``target`` (world, m) at frame k*
@@ -77,7 +90,7 @@ class ReachGuidance:
 
     def __init__(self, mean: np.ndarray, std: np.ndarray, radius: float = 0.35, sigma: float = 2.0,
                  history: int = 2) -> None:
-        self.mean, self.std = np.asarray(mean, np.float32), np.asarray(std, np.float32)
+        super().__init__(mean, std)
         self.radius, self.sigma, self.history = float(radius), float(sigma), int(history)
         self.origin, self.yaw, self.target, self.hand = np.zeros(3), 0.0, None, "right"
 
@@ -91,7 +104,7 @@ class ReachGuidance:
         if self.target is None:
             return x0
         b, w, _ = x0.shape
-        motion = x0.detach().numpy().reshape(b, w, sk.NUM_JOINTS, 3) * self.std + self.mean
+        motion = self._motion(x0)
         finger = motion[:, self.history:, sk.INDEX[f"{self.hand}_index1"]]  # (b, w - h, 3) canonical
         d = np.linalg.norm(finger - self.target, axis=-1)
         k = np.argmin(d, axis=1)
@@ -104,8 +117,7 @@ class ReachGuidance:
             weight = np.where(frames <= k[i], np.exp(-((frames - k[i]) / self.sigma) ** 2),
                               np.exp(-((frames - k[i]) / (3 * self.sigma)) ** 2))
             motion[i, self.history:, chain] += weight[None, :, None] * shift  # (chain, frames, 3): numpy puts the int+list axes first
-        out = (motion - self.mean) / self.std
-        return torch.as_tensor(out.reshape(b, w, -1), dtype=x0.dtype)
+        return self._x0(motion, x0)
 
 
 def compose(*guides):
@@ -121,7 +133,7 @@ def compose(*guides):
     return guide
 
 
-class SeatGuidance:
+class SeatGuidance(_WindowEdit):
     """Goal guidance for sitting and lying down, in the last denoising steps.
 
     The predicted body of frame k moves horizontally by w_k (g − p_k), p_k the pelvis (x, y), g the
@@ -131,7 +143,7 @@ class SeatGuidance:
 
     def __init__(self, mean: np.ndarray, std: np.ndarray, radius: float = 0.5, history: int = 2,
                  h_up: float = 0.85) -> None:
-        self.mean, self.std = np.asarray(mean, np.float32), np.asarray(std, np.float32)
+        super().__init__(mean, std)
         self.radius, self.history, self.h_up = float(radius), int(history), float(h_up)
         self.target, self.h_down = None, 0.6
 
@@ -145,11 +157,10 @@ class SeatGuidance:
         if self.target is None:
             return x0
         b, w, _ = x0.shape
-        motion = x0.detach().numpy().reshape(b, w, sk.NUM_JOINTS, 3) * self.std + self.mean
+        motion = self._motion(x0)
         pelvis = motion[:, self.history:, sk.PELVIS]  # (b, w - h, 3) canonical
         gap = self.target - pelvis[..., :2]
         weight = np.clip((self.h_up - pelvis[..., 2]) / (self.h_up - self.h_down), 0.0, 1.0)
         weight = np.where(np.linalg.norm(gap, axis=-1).min(axis=1, keepdims=True) <= self.radius, weight, 0.0)
         motion[:, self.history:, :, :2] += (weight[..., None] * gap)[:, :, None, :]
-        out = (motion - self.mean) / self.std
-        return torch.as_tensor(out.reshape(b, w, -1), dtype=x0.dtype)
+        return self._x0(motion, x0)

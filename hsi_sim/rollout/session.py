@@ -17,6 +17,7 @@ import numpy as np
 from hsi_sim import skeleton as sk
 from hsi_sim.episode.record import Episode, save_episode
 from hsi_sim.errors import UserError
+from hsi_sim.paths import writable_folder
 from hsi_sim.planner.stages import CharacterState
 from hsi_sim.rollout.engine import OUT_FPS, RolloutEngine, RolloutSettings, start_pose
 from hsi_sim.rollout.finish import finish
@@ -40,18 +41,6 @@ def default_start(scene: Scene) -> tuple[float, float, float]:
     return float(spot[0]), float(spot[1]), 0.0
 
 
-def check_output(out: str | Path) -> Path:
-    out = Path(out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / ".write-test"
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as e:
-        raise UserError(f"cannot write to the output folder {out} ({e.strerror}); choose another --out") from None
-    return out
-
-
 def run_episode(scene_ref: str, instructions: list[Instruction], out: str | Path, policy: str | None = None,
                 start: tuple[float, float, float] | None = None, seed: int = 0, steps: int | None = None,
                 video: bool = False, settings: RolloutSettings | None = None, on_stage=None,
@@ -62,7 +51,7 @@ def run_episode(scene_ref: str, instructions: list[Instruction], out: str | Path
     if not instructions:
         raise UserError("no instruction given")
     t0 = time.perf_counter()
-    out = check_output(out)
+    out = writable_folder(out)
     scene = load_scene(scene_ref)
     pol = load_policy(policy, steps=steps, guide_steps=2)
     engine = RolloutEngine(scene, pol, settings or RolloutSettings(seed=seed))

@@ -20,6 +20,7 @@ from hsi_sim import skeleton as sk
 from hsi_sim.conditions.voxels import as_channels
 from hsi_sim.corpus.format import STAGES, Corpus, Sequence
 from hsi_sim.corpus.windows import CorpusWindows, WindowSpec, _goals
+from hsi_sim.model.denoiser import single_conditions
 from hsi_sim.model.generator import MotionGenerator
 from hsi_sim.model.text import text_encoder
 
@@ -33,11 +34,8 @@ def _conditions(ds: CorpusWindows, s: int, seg, frame: int, origin: np.ndarray, 
                else np.asarray(seg.hand_goal)[:2] if seg.hand_goal is not None else None)
     poses = seq.object_pose[frame] if seq.object_names else np.zeros((0, 7))
     voxels = as_channels(vox.dual(origin[:2], yaw, seg.stage, goal_xy, adr, poses)).astype(np.float32)
-    t = lambda a, dt=torch.float32: torch.as_tensor(np.asarray(a), dtype=dt)[None]  # noqa: E731
-    return {"text": torch.from_numpy(text[None]), "progress": t(progress, torch.int64),
-            "voxels": t(voxels), "stage": t(STAGES.index(seg.stage), torch.int64), "hand_goal": t(hand),
-            "has_hand_goal": t(has_hand, torch.bool), "pelvis_goal": t(pelvis),
-            "has_pelvis_goal": t(has_pelvis, torch.bool), "need_scene": t(seg.need_scene, torch.bool)}
+    return single_conditions(text, progress, voxels, STAGES.index(seg.stage), hand, has_hand, pelvis, has_pelvis,
+                             seg.need_scene)
 
 
 def sample_motion_types(generator: MotionGenerator, corpus: Corpus | str | os.PathLike, windows: int = 3,
