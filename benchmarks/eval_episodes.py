@@ -170,6 +170,24 @@ def _episode(scene, policy, planner, instruction, a, seed):
     return engine, state, plan
 
 
+def _first_failure(state, plan) -> dict:
+    """The first stage that did not succeed (its motion type, reason, closest distance), or none."""
+    for r in state.stages:
+        if not r.success:
+            return {"failed_stage": r.stage.motion_type, "reason": r.reason,
+                    "closest_m": None if r.closest_m is None else round(r.closest_m, 3)}
+    if len(state.stages) < len(plan.stages):
+        return {"failed_stage": plan.stages[len(state.stages)].motion_type, "reason": "not started"}
+    return {"failed_stage": None}
+
+
+def _counts(keys) -> dict:
+    out: dict = {}
+    for k in keys:
+        out[str(k)] = out.get(str(k), 0) + 1
+    return out
+
+
 def sitting(policy, trials: int, seed: int) -> dict:
     rows = []
     per_scene = int(np.ceil(trials / len(EVAL_SCENES)))
@@ -194,7 +212,7 @@ def sitting(policy, trials: int, seed: int) -> dict:
             j = np.stack(state.joints)
             used = next((a for o in scene.index.objects.values() for a in o.anchors
                          if sit is not None and a.name == sit.anchor_site), anchor)
-            row = {"scene": name}
+            row = {"scene": name, **_first_failure(state, plan)}
             for key, goal in (("target", sit.pelvis_goal if sit is not None else used.pos[:2]),
                               ("anchor", used.pos[:2])):
                 seated = (np.linalg.norm(j[:, sk.PELVIS, :2] - goal, axis=1) <= 0.15) & (j[:, sk.PELVIS, 2] < 0.8)
@@ -207,7 +225,8 @@ def sitting(policy, trials: int, seed: int) -> dict:
     return {"trials": len(rows), "success_fraction": float(np.mean([r["success"] for r in rows])),
             "success_fraction_anchor": float(np.mean([r.get("success_anchor", False) for r in rows])),
             "median_final_distance_m": float(np.median([r.get("final_distance_target_m", np.inf) for r in rows])),
-            "median_final_distance_anchor_m": float(np.median([r.get("final_distance_anchor_m", np.inf) for r in rows]))}
+            "median_final_distance_anchor_m": float(np.median([r.get("final_distance_anchor_m", np.inf) for r in rows])),
+            "failed_stage_counts": _counts(r.get("failed_stage") for r in rows if not r["success"]), "rows": rows}
 
 
 def pick_and_place(policy, trials: int, seed: int) -> dict:
@@ -240,13 +259,14 @@ def pick_and_place(policy, trials: int, seed: int) -> dict:
             rel = next((r for r in engine.objects.releases if r.name == target), None)
             ok = bool(rel is not None and rel.drop.came_to_rest and support is not None
                       and rel.drop.support is not None and rel.drop.support.startswith(support))
-            rows.append({"scene": name, "success": ok, "stages_ok": all(r.success for r in state.stages)
+            rows.append({"scene": name, "text": text, "success": ok, "stages_ok": all(r.success for r in state.stages)
                          and len(state.stages) == len(plan.stages), "support": None if rel is None else rel.drop.support,
-                         "wanted": support})
+                         "wanted": support, **_first_failure(state, plan)})
             bar.update(1)
     bar.close()
     return {"trials": len(rows), "success_fraction": float(np.mean([r["success"] for r in rows])),
-            "all_stages_fraction": float(np.mean([r.get("stages_ok", False) for r in rows]))}
+            "all_stages_fraction": float(np.mean([r.get("stages_ok", False) for r in rows])),
+            "failed_stage_counts": _counts(r.get("failed_stage") for r in rows if not r["success"]), "rows": rows}
 
 
 def main(argv=None) -> int:
@@ -262,7 +282,7 @@ def main(argv=None) -> int:
                    "eval_scenes": list(EVAL_SCENES)}, time.time()
     for name in args.only:
         results[name] = globals()[name](policy, args.trials, args.seed)
-        print(json.dumps({name: results[name]}), flush=True)
+        print(json.dumps({name: {k: v for k, v in results[name].items() if k != "rows"}}), flush=True)
     results["seconds"] = round(time.time() - t0, 1)
     if args.json:
         with open(args.json, "w") as f:

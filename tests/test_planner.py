@@ -11,7 +11,7 @@ from hsi_sim.corpus.text import TEMPLATES
 from hsi_sim.errors import UserError
 from hsi_sim.planner.decompose import Decomposer, Ref, RuleDecomposer, decompose, steps_from_json
 from hsi_sim.planner.grounding import LIST_NAMES, THRESHOLD
-from hsi_sim.planner.planner import Planner, stage_text
+from hsi_sim.planner.planner import APPROACH_NEAR, REACH_ARRIVE, Planner, stage_text
 from hsi_sim.planner.stages import CharacterState
 from hsi_sim.scene import load_scene
 
@@ -186,6 +186,9 @@ def test_pick_up_then_sit(living):
     np.testing.assert_allclose(reach.hand_goal, site_xpos(scene, "cup_0:grasp"), atol=1e-9)
     assert reach.target == "cup_0" and reach.anchor == "grasp" and reach.hand in ("left", "right")
     assert 0.45 <= np.linalg.norm(walk.pelvis_goal - reach.hand_goal[:2]) <= 0.75
+    # well within arm's reach when there is floor for it, and the walk must arrive close to its spot
+    assert APPROACH_NEAR[0] <= np.linalg.norm(walk.pelvis_goal - reach.hand_goal[:2]) <= APPROACH_NEAR[1]
+    assert walk.arrive_m == REACH_ARRIVE and carry.arrive_m is None
     assert scene.walkable(PLAN_CLEARANCE).is_walkable(walk.pelvis_goal)
     # sitting: the walk ends in front of the chosen anchor, the pelvis goal is the corpus's sit target
     a = next(a for a in scene.index.objects["sofa_0"].anchors if a.name == sit.anchor_site)

@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 import torch
+from scipy.spatial.transform import Rotation
 
 from hsi_sim import skeleton as sk
 from hsi_sim.corpus.build import hand_transform
@@ -21,7 +22,7 @@ from hsi_sim.model.text import text_encoder
 from hsi_sim.planner.stages import Stage
 from hsi_sim.rollout.engine import RolloutEngine, RolloutSettings, start_pose
 from hsi_sim.rollout.finish import finish
-from hsi_sim.rollout.objects import ObjectTracker
+from hsi_sim.rollout.objects import ObjectTracker, lift_clear
 from hsi_sim.rollout.policy import Policy
 from hsi_sim.scene import load_scene
 
@@ -71,6 +72,31 @@ def test_weld_follows_the_hand_and_release_rests(scene):
     assert tr.held is None and rel.frame == 20 and rel.drop.came_to_rest and not rel.drop.fell_through
     assert rel.drop.path is not None and len(rel.drop.path) >= 2
     assert abs(tr.poses[cup][2] - start_pose_cup[2]) < 0.03
+
+
+def test_put_down_levels_the_object_and_lifts_it_clear(scene):
+    """A tilted box let go with its corners in a table is first lifted clear, so it rests on the table
+    (not thrown off it); upright() keeps the yaw and restores the resting tilt."""
+    tr = ObjectTracker.start(scene, 30.0)
+    cup = next(o.name for o in scene.index.dynamic_objects if o.category in ("cup", "mug"))
+    rest = tr.poses[cup].copy()
+    yaw = Rotation.from_euler("z", 0.7) * Rotation.from_quat(rest[3:], scalar_first=True)
+    tilted = (Rotation.from_euler("x", 1.1) * yaw).as_quat(scalar_first=True)
+    level = tr.upright(cup, np.r_[rest[:3], tilted], 1.0)
+    np.testing.assert_allclose(np.abs(level[3:] @ yaw.as_quat(scalar_first=True)), 1.0, atol=1e-6)
+    np.testing.assert_allclose(tr.upright(cup, np.r_[rest[:3], tilted], 0.0)[3:], tilted)
+    half = tr.upright(cup, np.r_[rest[:3], tilted], 0.5)[3:]
+    assert 0.5 < abs(half @ tilted) < 1.0
+    sunk = rest + np.r_[0.0, 0.0, -0.03, 0, 0, 0, 0]  # 3 cm into its table
+    lifted = lift_clear(scene, cup, sunk, {n: p for n, p in tr.poses.items() if n != cup})
+    assert lifted[2] > sunk[2] + 0.02
+    np.testing.assert_allclose(lift_clear(scene, cup, lifted, {n: p for n, p in tr.poses.items() if n != cup}), lifted)
+    tr.grasp(cup, "right", _pose_at(rest[:2] - (0.4, 0.0)), frame=0)
+    tr.poses[cup] = sunk
+    rel = tr.release(frame=5)
+    support = next(o.name for o in scene.index.objects.values()
+                   if not o.dynamic and np.all(rest[:2] >= o.aabb[0, :2]) and np.all(rest[:2] <= o.aabb[1, :2]))
+    assert rel.drop.came_to_rest and rel.drop.support.startswith(support) and rel.drop.travelled_m < 0.05
 
 
 def test_length_guard_stops_a_stage_that_never_ends(scene, tiny_policy):

@@ -147,7 +147,7 @@ def _owners(model: mujoco.MjModel) -> list[str]:
             for g, b in enumerate(model.geom_bodyid)]
 
 
-def _humanoid_geoms(model: mujoco.MjModel) -> np.ndarray:
+def humanoid_geoms(model: mujoco.MjModel) -> np.ndarray:
     """Boolean mask (ngeom,) of the humanoid's geoms (bodies named with the humanoid prefix)."""
     names = [model.body(int(b)).name for b in model.geom_bodyid]
     return np.array([n.startswith(fmt.HUMANOID_PREFIX) for n in names], dtype=bool)
@@ -166,7 +166,7 @@ def contact_report(scene: Scene, qpos: np.ndarray, object_names: tuple[str, ...]
     humanoid geoms' margin in a copy of the model), so a foot standing exactly on the floor
     (dist = 0, which MuJoCo's default zero margin leaves out) counts as touching it."""
     model = copy.deepcopy(scene.model)
-    human, owners = _humanoid_geoms(model), _owners(model)
+    human, owners = humanoid_geoms(model), _owners(model)
     model.geom_margin[human] = np.maximum(model.geom_margin[human], CONTACT_MARGIN)
     data = mujoco.MjData(model)
     data.qpos[:] = scene.make_data().qpos
@@ -270,7 +270,7 @@ def drop_test(scene: Scene, object_name: str, qpos0: np.ndarray, qvel0: np.ndarr
     obj = scene.object(object_name)
     adr = scene.object_qpos_index([object_name])[0]
     model = copy.deepcopy(scene.model)
-    human = _humanoid_geoms(model)
+    human = humanoid_geoms(model)
     model.geom_contype[human] = 0
     model.geom_conaffinity[human] = 0
     data = mujoco.MjData(model)

@@ -60,6 +60,8 @@ APPROACH = (0.45, 0.75)  # m from a grasp point / place anchor (SequenceBuilder.
 TOUCH_APPROACH = (0.45, 0.7)
 NEAR_FURNITURE = (0.3, 0.8)  # m from a footprint when walking to furniture without anchors
 ARRIVED = 0.3  # m: no walk when the character is already this close to the spot
+REACH_ARRIVE = 0.12  # m: a walk to a grasp / place / touch spot arrives this close to it (Stage.arrive_m)
+APPROACH_NEAR = (0.5, 0.62)  # m: the part of APPROACH tried first, so a spot is well within arm's reach
 CLEARLY_LEFT = 0.25  # m to the left of the heading before the left hand reaches
 COMFORT_Z = 0.8  # m: of several place anchors the one nearest this height
 STROLL = (1.5, 4.0)  # m: a free walk ends this far away (the corpus's stroll)
@@ -259,7 +261,11 @@ class Planner:
         return spot if comp == 0 or self._component(spot) == comp else None
 
     def _around(self, point: np.ndarray, w: _World, band: tuple[float, float], name: str) -> np.ndarray:
-        spot = self._spot(w, np.linalg.norm(self._map_xy - np.asarray(point)[:2], axis=1), *band)
+        """A spot ``band`` m from ``point`` (x, y) nearest the character; for APPROACH, one within
+        APPROACH_NEAR first."""
+        distance = np.linalg.norm(self._map_xy - np.asarray(point)[:2], axis=1)
+        spot = self._spot(w, distance, *APPROACH_NEAR) if band == APPROACH else None
+        spot = spot if spot is not None else self._spot(w, distance, *band)
         if spot is None:
             raise UserError(self._unreachable(name, f"no free floor {band[0]:.2f}-{band[1]:.2f} m from it"))
         return spot
@@ -297,9 +303,11 @@ class Planner:
         return min(items, key=lambda it: float(np.linalg.norm(it[1] - w.state.pelvis_xy)))
 
     # -- stages ----------------------------------------------------------------------------------
-    def _walk_stage(self, w: _World, spot: np.ndarray, target: str | None, to_category: str | None) -> list[Stage]:
+    def _walk_stage(self, w: _World, spot: np.ndarray, target: str | None, to_category: str | None,
+                    arrive_m: float | None = None) -> list[Stage]:
         """A locomotion stage to ``spot`` (none when already within ARRIVED m): "carry" texts with
-        an object in hand, "walk" texts otherwise ("walk_free" ones without a destination)."""
+        an object in hand, "walk" texts otherwise ("walk_free" ones without a destination);
+        ``arrive_m``: its arrival tolerance (Stage.arrive_m)."""
         here = w.state.pelvis_xy
         if np.linalg.norm(spot - here) < ARRIVED:
             return []
@@ -312,10 +320,10 @@ class Planner:
         held = w.state.held
         if held is not None:
             stage = Stage("locomotion", "carry", stage_text("carry", self._cat(held), to_category),
-                          target=target, pelvis_goal=spot)
+                          target=target, pelvis_goal=spot, arrive_m=arrive_m)
         else:
             stage = Stage("locomotion", "walk", stage_text("walk", to_category) if to_category else stage_text("walk_free"),
-                          target=target, pelvis_goal=spot)
+                          target=target, pelvis_goal=spot, arrive_m=arrive_m)
         d = path[-1] - path[-2] if len(path) >= 2 else spot - here
         if np.linalg.norm(d) > 1e-6:
             w.state.heading = float(math.atan2(d[1], d[0]))
@@ -484,7 +492,7 @@ class Planner:
         stages = self._stand(w)
         target = goal.copy() if goal is not None and goal.shape == (3,) else self._grasp_point(name, w)
         spot = self._around(target, w, APPROACH, name)
-        stages += self._walk_stage(w, spot, name, self._cat(name))
+        stages += self._walk_stage(w, spot, name, self._cat(name), REACH_ARRIVE)
         hand = self._hand_for(w, target)
         stages.append(Stage("reach", "pick_up", stage_text("pick_up", self._cat(name)), target=name, hand_goal=target,
                             hand=hand, anchor="grasp", anchor_site=self.scene.index.objects[name].anchor("grasp").name))
@@ -523,8 +531,11 @@ class Planner:
                                           float(np.linalg.norm(a.pos[:2] - w.state.pelvis_xy))))
 
     def _place_spot(self, place: Anchor, w: _World) -> np.ndarray | None:
-        """0.45-0.75 m from the anchor's centre; for surfaces too big for that, 0.2-0.6 m from its box."""
-        spot = self._spot(w, np.linalg.norm(self._map_xy - place.pos[:2], axis=1), *APPROACH)
+        """APPROACH_NEAR, else APPROACH m from the anchor's centre; for surfaces too big for that,
+        0.2-0.6 m from its box."""
+        distance = np.linalg.norm(self._map_xy - place.pos[:2], axis=1)
+        spot = self._spot(w, distance, *APPROACH_NEAR)
+        spot = spot if spot is not None else self._spot(w, distance, *APPROACH)
         if spot is None:
             c, s = math.cos(place.facing), math.sin(place.facing)
             d = self._map_xy - place.pos[:2]
@@ -557,7 +568,7 @@ class Planner:
             spot = self._place_spot(place, w)
             if spot is None:
                 raise UserError(self._unreachable(support, "no free floor beside its surface"))
-        stages += self._walk_stage(w, spot, support, self._cat(support))
+        stages += self._walk_stage(w, spot, support, self._cat(support), REACH_ARRIVE)
         if place is not None:
             c, s = math.cos(place.facing), math.sin(place.facing)
             d = w.state.pelvis_xy - place.pos[:2]
@@ -624,7 +635,7 @@ class Planner:
             raise UserError(f"the {word(obj.category)} ({name}) is {target[2]:.2f} m high: out of reach for a touch "
                             "(0.3-1.5 m)")
         spot = self._around(target, w, TOUCH_APPROACH, name)
-        stages += self._walk_stage(w, spot, name, obj.category)
+        stages += self._walk_stage(w, spot, name, obj.category, REACH_ARRIVE)
         stages.append(Stage("reach", "reach", stage_text("reach", obj.category), target=name, hand_goal=target,
                             hand=self._hand_for(w, target), anchor="place" if anchor else None,
                             anchor_site=anchor.name if anchor else None))

@@ -29,6 +29,9 @@ class Stage:
     support: str | None = None  # release: the furniture the object is put on
     need_scene: bool = True
     anchor_site: str | None = None  # the anchor's site name ("sofa_0:sit_1"): its exact pose for the rollout
+    arrive_m: float | None = None  # locomotion: arrival tolerance (m); None: the rollout's default
+    # (RolloutSettings.arrive_m); the planner tightens it for walks that end within arm's reach of a
+    # grasp or place point, as the corpus's walks do (they stop within millimetres of the spot)
 
     def __post_init__(self) -> None:
         if self.kind not in STAGES:
@@ -40,7 +43,7 @@ class Stage:
 
     def as_json(self) -> dict:
         out = {k: getattr(self, k) for k in ("kind", "motion_type", "text", "target", "hand", "anchor", "support",
-                                              "need_scene", "anchor_site")}
+                                              "need_scene", "anchor_site", "arrive_m")}
         out["pelvis_goal"] = None if self.pelvis_goal is None else [float(v) for v in self.pelvis_goal]
         out["hand_goal"] = None if self.hand_goal is None else [float(v) for v in self.hand_goal]
         return out

@@ -14,16 +14,20 @@ denoising steps, and for reach / release the predicted hand pulled onto its targ
 between the 10 fps frames); the stage scheduler gives p(stage ends).
 
 Stage ends and success:
-- locomotion: the pelvis within ``arrive_m`` of the goal, or p ≥ threshold within 1.5 · ``arrive_m``;
+- locomotion: the pelvis within ``arrive_m`` of the goal (the stage's own ``arrive_m`` when it is
+  tighter: walks to a grasp or place spot), or within 1.5 · that when p ≥ threshold, or within
+  the settings' ``arrive_m`` when the window stopped (pelvis moved < ``STALLED_M``);
 - reach: a grasp — the hand's index knuckle at its closest to the grasp point, closer than
   ``grasp_m`` — then p ≥ threshold or one more window; the weld switches on at that frame (a reach
   for furniture, no object: the closest approach closer than ``grasp_m``, the hand moving away);
 - release: the held object at its closest to the place point (closer than ``place_m``) — the
   weld switches off there and MuJoCo takes the object until it rests; then p ≥ threshold or one
-  more window (the stage fails, and the object is let go, if it ends without reaching the place);
+  more window (either fails when p ≥ threshold comes ``REACH_PATIENCE`` windows in without its
+  event; a release that ends without reaching the place lets the object go where it is);
 - scene_interaction / hand_held: p ≥ threshold; sit / lie succeed when the pelvis ends within
-  ``seat_m`` of the goal and low enough (sitting: pelvis < 0.8 m; lying: < 0.75 m), stand / get
-  up when the pelvis is back above 0.8 m.
+  ``seat_m`` of the goal and low enough (sitting: pelvis < 0.8 m; lying: < 0.75 m) — until then
+  they go on past p ≥ threshold, up to the length guard —, stand / get up when the pelvis is back
+  above 0.8 m.
 A stage that does not end within its length guard (locomotion 10 s + 2 s per path metre, others
 ``max_stage_s``) is stopped and failed, and the rest of the plan is skipped: never a hang."""
 
@@ -43,13 +47,15 @@ from hsi_sim.errors import UserError
 from hsi_sim.model.denoiser import single_conditions
 from hsi_sim.planner.stages import Stage
 from hsi_sim.rollout.guidance import HandGuidance, ReachGuidance, SeatGuidance, compose
-from hsi_sim.rollout.objects import ObjectTracker
+from hsi_sim.rollout.objects import LEVEL_M, ObjectTracker
 from hsi_sim.rollout.policy import Policy
 from hsi_sim.scene import Scene
 from hsi_sim.scene.navigation import steering_point
 
 OUT_FPS = 30.0
 FINGER = {"left": sk.INDEX["left_index1"], "right": sk.INDEX["right_index1"]}
+REACH_PATIENCE = 4  # reach / release: windows before p >= threshold without the grasp / place fails the stage
+STALLED_M = 0.05  # m: a locomotion window whose pelvis moved less than this has stopped
 REACHED_M = 0.20  # the paper's "time used" threshold for reaching
 SEAT_HEIGHTS = {"sit_down": 0.6, "lie_down": 0.65}  # pelvis height (m) from which seat guidance holds fully
 
@@ -272,7 +278,9 @@ class RolloutEngine:
             last = state.joints[-1]
             if stage.kind == LOCOMOTION:
                 dist = float(np.linalg.norm(last[sk.PELVIS, :2] - stage.pelvis_goal))
-                if dist < s.arrive_m or (end and dist < 1.5 * s.arrive_m):
+                arrive = s.arrive_m if stage.arrive_m is None else min(s.arrive_m, stage.arrive_m)
+                stalled = float(np.linalg.norm(new10[-1, sk.PELVIS, :2] - new10[0, sk.PELVIS, :2])) < STALLED_M
+                if dist < arrive or (end and dist < 1.5 * arrive) or (stalled and dist < s.arrive_m):
                     res.success, res.reason = True, f"arrived ({dist:.2f} m from the goal)"
                     break
             elif stage.kind in ("reach", "release"):
@@ -281,12 +289,13 @@ class RolloutEngine:
                     res.reason = ("placed" if stage.kind == "release" else "grasped" if res.grasp_frame is not None
                                   else f"reached ({res.closest_m:.3f} m)")
                     break
-                if end and after_event is None and k >= 1:
+                if end and after_event is None and k >= REACH_PATIENCE:
                     res.reason = f"ended without {'a grasp' if stage.kind == 'reach' else 'reaching the place'}"
                     break
             elif end:
                 res.success, res.reason = self._interaction_success(stage, last)
-                break
+                if res.success or stage.motion_type not in SEAT_HEIGHTS:
+                    break  # sit / lie down go on (to the length guard) until seated: the scheduler ends them early
         else:
             res.reason = f"length guard: did not end within {limit_s:.0f} s"
         if stage.kind == "release" and self.objects.held is not None and res.release_frame is None:
@@ -358,6 +367,11 @@ class RolloutEngine:
                 poses[j][name] = held[j]
             if stage.kind == "release" and stage.hand_goal is not None and res.release_frame is None:
                 d = np.linalg.norm(held[:, :3] - stage.hand_goal, axis=1)
+                level = np.clip((LEVEL_M - d) / (LEVEL_M - self.settings.place_m), 0.0, 1.0)
+                held = np.stack([tr.upright(name, h, float(w)) for h, w in zip(held, level)])
+                for j in range(len(fine)):
+                    poses[j][name] = held[j]
+                tr.poses[name] = held[-1]
                 i = int(np.argmin(d))
                 res.closest_m = float(d[i]) if res.closest_m is None else min(res.closest_m, float(d[i]))
                 if d[i] < self.settings.place_m and i < len(d) - 1:

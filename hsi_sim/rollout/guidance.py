@@ -88,7 +88,7 @@ class ReachGuidance(_WindowEdit):
     contact), so the predicted reach ends on the target; the IK bends the arm to the moved hand.
     A prediction that does not come within ``radius`` is left alone (the stage decides)."""
 
-    def __init__(self, mean: np.ndarray, std: np.ndarray, radius: float = 0.35, sigma: float = 2.0,
+    def __init__(self, mean: np.ndarray, std: np.ndarray, radius: float = 0.5, sigma: float = 2.0,
                  history: int = 2) -> None:
         super().__init__(mean, std)
         self.radius, self.sigma, self.history = float(radius), float(sigma), int(history)

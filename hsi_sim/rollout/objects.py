@@ -4,7 +4,14 @@ Poses are free-joint qpos (7,) (position m, quaternion wxyz). A grasp stores the
 the hand frame (``corpus.build.hand_transform``: wrist origin, x towards the knuckles) at the grasp
 frame; while held, pose(t) = H_hand(t) · G. A release hands the object to MuJoCo
 (``checks.metrics.drop_test`` with the humanoid out of the way, recorded at the output fps) from
-its pose and velocity at that frame, and it is where the simulation leaves it from then on."""
+its pose and velocity at that frame, and it is where the simulation leaves it from then on.
+
+Putting down: a hand carries an object at whatever tilt the grasp gave it, and a tilted box let go
+1 cm above a surface has corners inside it, which MuJoCo resolves by throwing it (measured: books
+put on a bed ended on the floor 0.7 m away). So on the last ``LEVEL_M`` m to the place point the
+held object turns towards upright (:meth:`ObjectTracker.upright`: its resting tilt from the
+scene file, the yaw nearest its current one, slerped by the approach), and at release it is
+lifted out of any penetration (:func:`lift_clear`) before MuJoCo takes it."""
 
 from __future__ import annotations
 
@@ -12,10 +19,41 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hsi_sim.checks.metrics import DropResult, drop_test
+import mujoco
+from scipy.spatial.transform import Rotation, Slerp
+
+from hsi_sim.checks.metrics import DropResult, drop_test, humanoid_geoms
 from hsi_sim.corpus.build import hand_transform
 from hsi_sim.rotations import quat_to_matrix
 from hsi_sim.scene import Scene
+
+
+LEVEL_M = 0.35  # m: on the last LEVEL_M to the place point a held object turns upright
+
+
+def lift_clear(scene: Scene, name: str, pose: np.ndarray, object_poses: dict[str, np.ndarray],
+               clearance: float = 0.002, rounds: int = 4) -> np.ndarray:
+    """``pose`` (7,) raised along z until the object's geoms penetrate nothing of the scene (the
+    humanoid ignored): each round, the deepest MuJoCo contact depth + ``clearance`` m up."""
+    model = scene.model
+    data = scene.make_data()
+    for other, q in object_poses.items():
+        data.qpos[scene.object_qpos_index([other])[0]] = q
+    adr = scene.object_qpos_index([name])[0]
+    body = scene.object(name).body_id
+    mine = model.body_rootid[model.geom_bodyid] == body
+    human = humanoid_geoms(model)
+    out = np.asarray(pose, np.float64).copy()
+    for _ in range(rounds):
+        data.qpos[adr] = out
+        mujoco.mj_forward(model, data)
+        pairs = np.asarray(data.contact.geom[: data.ncon]).reshape(-1, 2)
+        dist = np.asarray(data.contact.dist[: data.ncon])
+        hit = (mine[pairs[:, 0]] ^ mine[pairs[:, 1]]) & ~human[pairs[:, 0]] & ~human[pairs[:, 1]] & (dist < 0)
+        if not hit.any():
+            break
+        out[2] += float(-dist[hit].min()) + clearance
+    return out
 
 
 def pose_to_matrix(pose: np.ndarray) -> np.ndarray:
@@ -56,13 +94,27 @@ class ObjectTracker:
     held: Held | None = None
     grasps: list[Held] = field(default_factory=list)
     releases: list[Release] = field(default_factory=list)
+    rest: dict[str, np.ndarray] = field(default_factory=dict)  # resting quaternion (wxyz) per object
 
     @classmethod
     def start(cls, scene: Scene, fps: float) -> "ObjectTracker":
         data = scene.make_data()
         names = [o.name for o in scene.index.dynamic_objects]
         adr = scene.object_qpos_index(names) if names else np.zeros((0, 7), np.int64)
-        return cls(scene, fps, {n: data.qpos[a].copy() for n, a in zip(names, adr)})
+        poses = {n: data.qpos[a].copy() for n, a in zip(names, adr)}
+        return cls(scene, fps, poses, rest={n: p[3:].copy() for n, p in poses.items()})
+
+    def upright(self, name: str, pose: np.ndarray, weight: float) -> np.ndarray:
+        """``pose`` (7,) turned by ``weight`` in [0, 1] towards upright: R_up = Rz(ψ) R_rest, ψ the
+        yaw of R R_rest^T (the z-rotation nearest it), slerped from R."""
+        if weight <= 0.0:
+            return pose
+        rest = Rotation.from_quat(self.rest[name], scalar_first=True)
+        now = Rotation.from_quat(pose[3:], scalar_first=True)
+        m = (now * rest.inv()).as_matrix()
+        up = Rotation.from_euler("z", np.arctan2(m[1, 0] - m[0, 1], m[0, 0] + m[1, 1])) * rest
+        q = Slerp([0.0, 1.0], Rotation.concatenate([now, up]))([min(weight, 1.0)])[0].as_quat(scalar_first=True)
+        return np.r_[pose[:3], q]
 
     def grasp_point(self, name: str) -> np.ndarray:
         """World position (3,) of the object's grasp site at its current pose (its origin without one)."""
@@ -93,6 +145,8 @@ class ObjectTracker:
         if self.held is None:
             return None
         name = self.held.name
+        self.poses[name] = lift_clear(self.scene, name, self.poses[name],
+                                      {n: p for n, p in self.poses.items() if n != name})
         drop = drop_test(self.scene, name, self.poses[name], velocity, grid=self.scene.grid(),
                          object_poses=dict(self.poses), record_fps=self.fps)
         self.poses[name] = drop.qpos.copy()
