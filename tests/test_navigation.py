@@ -4,7 +4,7 @@ import pytest
 
 from hsi_sim.errors import UserError
 from hsi_sim.scene import load_scene
-from hsi_sim.scene.navigation import WalkableMap
+from hsi_sim.scene.navigation import WalkableMap, remaining_length, steering_point
 from hsi_sim.scene.occupancy import build_grid
 from hsi_sim.scene.room import build_room
 
@@ -52,6 +52,23 @@ def test_subgoal_is_straight_walkable_towards_the_goal(blocked_room):
     open_goal = np.array([-2.0, 1.0])
     sub2 = nav.subgoal(start, nav.shortest_path(start, open_goal), lookahead=3.0)
     np.testing.assert_allclose(sub2, open_goal, atol=0.03)
+
+
+def test_subgoal_ignores_the_part_of_the_path_already_walked(blocked_room):
+    """Halfway along a path planned from the start, the sub-goal lies ahead (closer to the goal than
+    the character), never back towards the start."""
+    nav = blocked_room
+    start, goal = np.array([-2.0, -0.5]), np.array([2.0, -0.5])
+    path = nav.shortest_path(start, goal)
+    lengths = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))]
+    for frac in (0.3, 0.5, 0.7):
+        s = frac * lengths[-1]
+        k = int(np.searchsorted(lengths, s)) - 1
+        here = path[k] + (path[k + 1] - path[k]) * (s - lengths[k]) / (lengths[k + 1] - lengths[k])
+        sub = nav.subgoal(here, path, lookahead=1.5)
+        assert remaining_length(sub, path) < remaining_length(here, path) - 0.3
+        point = steering_point(nav, here, path, 1.5, 0.8)
+        assert remaining_length(point, path) < remaining_length(here, path)
 
 
 def test_clear_errors_for_bad_goals(blocked_room):

@@ -189,6 +189,40 @@ def test_seat_guidance_moves_only_the_lowered_body():
     np.testing.assert_allclose(out[..., 2], motion[..., 2], atol=1e-6)  # heights untouched
 
 
+def test_body_guidance_steps_the_body_out_of_furniture(scene):
+    from hsi_sim.rollout.guidance import BodyGuidance
+    mean, std = np.zeros((28, 3)), np.ones((28, 3))
+    g = BodyGuidance(scene.grid(), scene.index.bounds, mean, std, history=2)
+    pose = BodyShape.default().rest - BodyShape.default().rest[0] * (1, 1, 0)
+    for side in ("left", "right"):  # arms hanging down, not the rest pose's T
+        top = pose[sk.INDEX[f"{side}_shoulder"]].copy()
+        for name, drop in (("elbow", 0.28), ("wrist", 0.52), ("index1", 0.6), ("ring1", 0.6)):
+            pose[sk.INDEX[f"{side}_{name}"]] = top - (0.0, 0.0, drop)
+    # a standing spot whose body overlaps furniture by 3-9 cm (searched on a 5 cm lattice)
+    lo, hi = scene.index.bounds[:2], scene.index.bounds[2:]
+    spot = None
+    for x in np.arange(lo[0] + 0.3, hi[0] - 0.3, 0.05):
+        for y in np.arange(lo[1] + 0.3, hi[1] - 0.3, 0.05):
+            e = np.linalg.norm(g.shifts((pose + (x, y, 0.0))[None])[0])
+            if 0.03 < e < 0.09:
+                spot = np.array([x, y, 0.0])
+                break
+        if spot is not None:
+            break
+    assert spot is not None
+    motion = np.repeat((pose + spot)[None], 16, axis=0)
+    out = g(torch.tensor(motion.reshape(1, 16, -1), dtype=torch.float32), torch.tensor([1])).numpy().reshape(16, 28, 3)
+    np.testing.assert_allclose(out[:2], motion[:2], atol=1e-5)  # history untouched
+    np.testing.assert_allclose(out[..., 2], motion[..., 2], atol=1e-5)  # horizontal only
+    np.testing.assert_allclose(out - out[:, :1], motion - motion[:, :1], atol=1e-5)  # each frame moves rigidly
+    before = np.linalg.norm(g.shifts(motion[5:]), axis=1)
+    after = np.linalg.norm(g.shifts(out[5:].astype(np.float64)), axis=1)
+    assert (after < 0.25 * before).all()  # past the ramp-in the body is (nearly) clear
+    free = np.repeat((pose + (*scene.walkable(0.6).to_xy(np.argwhere(scene.walkable(0.6).walkable))[0], 0.0))[None], 16, 0)
+    same = g(torch.tensor(free.reshape(1, 16, -1), dtype=torch.float32), torch.tensor([1])).numpy().reshape(16, 28, 3)
+    np.testing.assert_allclose(same, free, atol=1e-5)
+
+
 def test_ctrl_c_inside_a_stage_keeps_it_in_the_record(scene, tiny_policy):
     engine = RolloutEngine(scene, tiny_policy, RolloutSettings(seed=0, max_stage_s=10.0))
     nav = scene.walkable(0.25)

@@ -8,7 +8,8 @@ direction to the stage's goal, length min(distance, 0.8 m), as in the corpus's w
 min(path length left, 0.8 m) — measured worse with the default policy, whose training windows
 carry the stage goal, see docs/results.md); the
 generator samples the window (history kept exactly, hand-penetration guidance in the last
-denoising steps, and for reach / release the predicted hand pulled onto its target there,
+denoising steps, the standing body of locomotion / reach / release shifted out of furniture
+(``guidance.BodyGuidance``), and for reach / release the predicted hand pulled onto its target there,
 ``guidance.ReachGuidance``, and for sit / lie down the lowered body onto its pelvis goal,
 ``guidance.SeatGuidance``); its 14 new frames are appended and upsampled to the output's 30 fps (linear
 between the 10 fps frames); the stage scheduler gives p(stage ends).
@@ -46,7 +47,7 @@ from hsi_sim.corpus.format import STAGES
 from hsi_sim.errors import UserError
 from hsi_sim.model.denoiser import single_conditions
 from hsi_sim.planner.stages import Stage
-from hsi_sim.rollout.guidance import HandGuidance, ReachGuidance, SeatGuidance, compose
+from hsi_sim.rollout.guidance import BodyGuidance, HandGuidance, ReachGuidance, SeatGuidance, compose
 from hsi_sim.rollout.objects import LEVEL_M, ObjectTracker
 from hsi_sim.rollout.policy import Policy
 from hsi_sim.scene import Scene
@@ -57,6 +58,7 @@ FINGER = {"left": sk.INDEX["left_index1"], "right": sk.INDEX["right_index1"]}
 REACH_PATIENCE = 4  # reach / release: windows before p >= threshold without the grasp / place fails the stage
 STALLED_M = 0.05  # m: a locomotion window whose pelvis moved less than this has stopped
 REACHED_M = 0.20  # the paper's "time used" threshold for reaching
+BODY_GUIDED = (LOCOMOTION, "reach", "release")  # stages whose body BodyGuidance keeps out of furniture
 SEAT_HEIGHTS = {"sit_down": 0.6, "lie_down": 0.65}  # pelvis height (m) from which seat guidance holds fully
 
 
@@ -77,6 +79,7 @@ class RolloutSettings:
     # (GeneratorConfig.locomotion_goal "path"), else by the stage goal (see the docstring)
     reach_guidance: bool = True  # pull the predicted hand onto reach / release targets (guidance.ReachGuidance)
     seat_guidance: bool = True  # pull the sitting / lying body onto its pelvis goal (guidance.SeatGuidance)
+    body_guidance: bool = True  # shift the standing body out of furniture (guidance.BodyGuidance)
     threads: int | None = 1  # torch intra-op threads (batch-1 windows: 1 thread 38 ms, 2 threads 72 ms measured)
 
 
@@ -145,6 +148,8 @@ class RolloutEngine:
             if settings.reach_guidance and g.sampler.guide_steps > 0 else None
         self.seat = SeatGuidance(g.mean.numpy(), g.std.numpy(), history=self.cfg.history) \
             if settings.seat_guidance and g.sampler.guide_steps > 0 else None
+        self.body = BodyGuidance(self.grid, scene.index.bounds, g.mean.numpy(), g.std.numpy(), history=self.cfg.history) \
+            if settings.body_guidance and g.sampler.guide_steps > 0 else None
         self.generator = torch.Generator().manual_seed(settings.seed)
         self.step = int(round(OUT_FPS / self.cfg.fps))
 
@@ -202,7 +207,10 @@ class RolloutEngine:
         seat = None
         if self.seat is not None and stage.motion_type in SEAT_HEIGHTS and stage.pelvis_goal is not None:
             seat = self.seat.frame(origin, yaw, stage.pelvis_goal, SEAT_HEIGHTS[stage.motion_type])
-        guide = compose(self.guidance.frame(origin, yaw) if self.guidance is not None else None, reach, seat)
+        body = None
+        if self.body is not None and stage.need_scene and stage.kind in BODY_GUIDED:
+            body = self.body.frame(origin, yaw)
+        guide = compose(body, self.guidance.frame(origin, yaw) if self.guidance is not None else None, reach, seat)
         canon_hist = sk.to_frame(hist[None], origin[None], np.array([yaw]))
         window = self.policy.generator.sample(canon_hist, cond, self.generator, guide)[0].astype(np.float64)
         t2 = time.perf_counter()
@@ -261,6 +269,11 @@ class RolloutEngine:
         for k in range(max_windows):
             pelvis = state.joints10[-1][sk.PELVIS, :2]
             steer = s.subgoals if s.subgoals is not None else self.cfg.locomotion_goal == "path"
+            if path is not None and steer and not s.straight_line and k > 0:
+                try:  # re-planned from where the character is, as the training windows' steering points are
+                    path = self.nav.shortest_path(pelvis, stage.pelvis_goal, snap=0.6)
+                except UserError:
+                    pass  # off the map for a moment (a corner cut): keep following the last path
             subgoal = None if path is None else path[-1] if not steer or s.straight_line else \
                 steering_point(self.nav, pelvis, path, s.lookahead_m, LOCOMOTION_LOOKAHEAD)
             new10, p = self._window(state, stage, text, progress, subgoal)

@@ -20,6 +20,17 @@ HAND_JOINTS = tuple(sk.INDEX[n] for n in ("left_wrist", "right_wrist", "left_ind
                                           "left_ring1", "right_ring1"))
 
 
+def sdf_and_normal(grid: OccupancyGrid, bounds: np.ndarray, p: np.ndarray, h: float = 0.02
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Scene signed distance d (n,) m and unit outward normals (n, 3) (∇d by central differences,
+    step ``h`` m) at world points p (n, 3)."""
+    d = scene_sdf(grid, bounds, p)
+    grad = np.stack([(scene_sdf(grid, bounds, p + o) - scene_sdf(grid, bounds, p - o)) / (2 * h)
+                     for o in np.eye(3) * h], axis=-1)
+    norm = np.linalg.norm(grad, axis=-1, keepdims=True)
+    return d, np.where(norm > 1e-9, grad / np.maximum(norm, 1e-9), 0.0)
+
+
 class _WindowEdit:
     """What every guide shares: the sampler's normalized x0 (B, W, 28 · 3) <-> canonical joints (B, W, 28, 3) m."""
 
@@ -50,12 +61,7 @@ class HandGuidance(_WindowEdit):
 
     def sdf_and_normal(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """d (n,) and unit outward normals (n, 3) at world points (n, 3)."""
-        d = scene_sdf(self.grid, self.bounds, p)
-        offsets = np.eye(3) * self.h
-        grad = np.stack([(scene_sdf(self.grid, self.bounds, p + o) - scene_sdf(self.grid, self.bounds, p - o))
-                         / (2 * self.h) for o in offsets], axis=-1)
-        norm = np.linalg.norm(grad, axis=-1, keepdims=True)
-        return d, np.where(norm > 1e-9, grad / np.maximum(norm, 1e-9), 0.0)
+        return sdf_and_normal(self.grid, self.bounds, p, self.h)
 
     def __call__(self, x0: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
         b, w, _ = x0.shape
@@ -118,6 +124,95 @@ class ReachGuidance(_WindowEdit):
                               np.exp(-((frames - k[i]) / (3 * self.sigma)) ** 2))
             motion[i, self.history:, chain] += weight[None, :, None] * shift  # (chain, frames, 3): numpy puts the int+list axes first
         return self._x0(motion, x0)
+
+
+#: the body as spheres for BodyGuidance: (joint a, joint b, radius m) centred at the midpoint of a-b
+#: (a == b: at the joint) — trunk, head, thighs, knees, shins, feet, upper arms, elbows, forearms
+BODY_SPHERES: tuple[tuple[int, int, float], ...] = tuple(
+    (sk.INDEX[a], sk.INDEX[b], r) for a, b, r in (
+        ("pelvis", "pelvis", 0.11), ("spine1", "spine1", 0.11), ("spine2", "spine2", 0.11),
+        ("spine3", "spine3", 0.12), ("neck", "neck", 0.06), ("head", "head", 0.10),
+        ("left_hip", "left_knee", 0.075), ("right_hip", "right_knee", 0.075),
+        ("left_knee", "left_knee", 0.06), ("right_knee", "right_knee", 0.06),
+        ("left_knee", "left_ankle", 0.055), ("right_knee", "right_ankle", 0.055),
+        ("left_ankle", "left_foot", 0.045), ("right_ankle", "right_foot", 0.045),
+        ("left_shoulder", "left_elbow", 0.05), ("right_shoulder", "right_elbow", 0.05),
+        ("left_elbow", "left_elbow", 0.045), ("right_elbow", "right_elbow", 0.045),
+        ("left_elbow", "left_wrist", 0.04), ("right_elbow", "right_wrist", 0.04)))
+
+
+class BodyGuidance(_WindowEdit):
+    """Whole-body scene-penetration guidance for standing stages, in the last denoising steps.
+
+    The body is a set of spheres (``BODY_SPHERES``: centre c_i from the predicted joints, radius
+    r_i). Each one with depth e_i = r_i − d(c_i) > 0 (scene SDF, floor excluded) asks for the
+    horizontal shift (e_i + ``margin``) n_xy / |n_xy|² (n = ∇d / |∇d| there; none when |n_xy| < 0.3);
+    frame k moves by their e-weighted mean s_k (at most ``max_step`` m), repeated ``rounds`` times
+    from the shifted body; the shifts are
+    smoothed over the window (Gaussian, σ = ``sigma`` frames, each one kept at least as large as
+    its own) and ramped in over ``ramp`` frames after the history, and every joint of frame k moves
+    by s_k: the body steps around furniture instead of through it. Hands are HandGuidance's."""
+
+    def __init__(self, grid: OccupancyGrid, bounds: np.ndarray, mean: np.ndarray, std: np.ndarray,
+                 history: int = 2, margin: float = 0.01, sigma: float = 1.5, ramp: int = 3,
+                 rounds: int = 4, max_step: float = 0.15) -> None:
+        super().__init__(mean, std)
+        self.rounds, self.max_step = int(rounds), float(max_step)
+        self.grid, self.bounds = grid, np.asarray(bounds, np.float64)
+        self.history, self.margin, self.sigma, self.ramp = int(history), float(margin), float(sigma), int(ramp)
+        a, b, r = (np.array(v) for v in zip(*BODY_SPHERES))
+        self._a, self._b, self._r = a.astype(int), b.astype(int), r.astype(np.float64)
+        self.origin, self.yaw = np.zeros(3), 0.0
+        self.shifted = 0  # frames shifted so far (a count for the episode record)
+
+    def frame(self, origin: np.ndarray, yaw: float) -> "BodyGuidance":
+        self.origin, self.yaw = np.asarray(origin, np.float64), float(yaw)
+        return self
+
+    def shifts(self, joints: np.ndarray) -> np.ndarray:
+        """World horizontal shifts (F, 2) m for world frames ``joints`` (F, 28, 3), before smoothing."""
+        centres = 0.5 * (joints[:, self._a] + joints[:, self._b])  # (F, S, 3)
+        d, n = sdf_and_normal(self.grid, self.bounds, centres.reshape(-1, 3))
+        e = np.maximum(self._r - d.reshape(centres.shape[:2]), 0.0)  # (F, S) depths
+        nxy = n.reshape(*centres.shape[:2], 3)[..., :2]
+        norm = np.linalg.norm(nxy, axis=-1, keepdims=True)
+        # moving along n_xy / |n_xy| raises d at the rate |n_xy|; a near-vertical normal (under a
+        # table top) gives no sideways push
+        step = np.where(norm > 0.3, nxy / np.maximum(norm, 1e-9) ** 2, 0.0) * (e + self.margin)[..., None]
+        # depth-weighted mean over the spheres in: one-sided contact pushes by about the deepest,
+        # furniture on both sides (a gap narrower than the body) balances instead of flip-flopping
+        w = e / np.maximum(e.sum(axis=1, keepdims=True), 1e-12)
+        out = np.einsum("fs,fsc->fc", w, step)
+        length = np.linalg.norm(out, axis=1, keepdims=True)
+        return out * np.minimum(1.0, self.max_step / np.maximum(length, 1e-9))
+
+    def __call__(self, x0: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
+        b, w, _ = x0.shape
+        motion = self._motion(x0)
+        origin, yaw = np.broadcast_to(self.origin, (1, 3)), np.full(1, self.yaw)
+        changed = False
+        for i in range(b):
+            new = motion[i, self.history:]
+            world = sk.from_frame(new[None], origin, yaw)[0]
+            raw = np.zeros((len(world), 2))
+            for _ in range(self.rounds):
+                more = self.shifts(world + np.c_[raw, np.zeros(len(raw))][:, None, :])
+                if not more.any():
+                    break
+                raw += more
+            if not raw.any():
+                continue
+            k = np.arange(len(raw))
+            kernel = np.exp(-0.5 * ((k[:, None] - k[None, :]) / self.sigma) ** 2)
+            smooth = kernel @ raw / kernel.sum(axis=1, keepdims=True)
+            big = np.linalg.norm(raw, axis=1) > np.linalg.norm(smooth, axis=1)
+            smooth[big] = raw[big]
+            smooth *= np.minimum(1.0, (k + 1) / self.ramp)[:, None]
+            world[:, :, :2] += smooth[:, None, :]
+            motion[i, self.history:] = sk.to_frame(world[None], origin, yaw)[0]
+            self.shifted += int((np.linalg.norm(smooth, axis=1) > 1e-6).sum())
+            changed = True
+        return self._x0(motion, x0) if changed else x0
 
 
 def compose(*guides):

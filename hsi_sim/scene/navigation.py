@@ -145,9 +145,11 @@ class WalkableMap:
 
     def subgoal(self, position: np.ndarray, path: np.ndarray, lookahead: float = 1.5) -> np.ndarray:
         """Farthest point of ``path`` (K, 2) within ``lookahead`` m of ``position`` that can be walked
-        to in a straight line; the first path point after ``position`` when none can."""
+        to in a straight line; the first path point after ``position`` when none can. Only the part
+        of the path after the point nearest ``position`` counts (:func:`remaining_path`): what has
+        been walked is behind."""
         p = np.asarray(position, dtype=np.float64)[:2]
-        dense = _densify(np.vstack([p, path]), 0.5 * self.cell)
+        dense = _densify(np.vstack([p, remaining_path(p, path)]), 0.5 * self.cell)
         d = np.linalg.norm(dense - p, axis=1)
         best = dense[min(1, len(dense) - 1)]
         for q, dq in zip(dense[1:], d[1:]):
@@ -179,18 +181,31 @@ class WalkableMap:
         return pairs
 
 
-def remaining_length(position: np.ndarray, path: np.ndarray) -> float:
-    """Length (m) of ``path`` (K, 2) from the point of it nearest to ``position`` (2,) to its end."""
-    p, path = np.asarray(position, np.float64)[:2], np.asarray(path, np.float64)
-    if len(path) < 2:
-        return float(np.linalg.norm(path[-1] - p)) if len(path) else 0.0
+def _nearest_on_path(p: np.ndarray, path: np.ndarray) -> tuple[int, float, np.ndarray]:
+    """The point of polyline ``path`` (K >= 2, 2) nearest ``p``: (segment k, its parameter t, the point)."""
     a, b = path[:-1], path[1:]
     ab = b - a
     t = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12), 0.0, 1.0)
     foot = a + t[:, None] * ab
     k = int(np.argmin(np.linalg.norm(foot - p, axis=1)))
-    seg = np.linalg.norm(ab, axis=1)
-    return float((1 - t[k]) * seg[k] + seg[k + 1:].sum())
+    return k, float(t[k]), foot[k]
+
+
+def remaining_path(position: np.ndarray, path: np.ndarray) -> np.ndarray:
+    """``path`` (K, 2) from its point nearest ``position`` (2,) on: that point, then the later vertices."""
+    p, path = np.asarray(position, np.float64)[:2], np.asarray(path, np.float64)
+    if len(path) < 2:
+        return path
+    k, _, foot = _nearest_on_path(p, path)
+    return np.vstack([foot, path[k + 1:]])
+
+
+def remaining_length(position: np.ndarray, path: np.ndarray) -> float:
+    """Length (m) of ``path`` (K, 2) from the point of it nearest to ``position`` (2,) to its end."""
+    p, path = np.asarray(position, np.float64)[:2], np.asarray(path, np.float64)
+    if len(path) < 2:
+        return float(np.linalg.norm(path[-1] - p)) if len(path) else 0.0
+    return float(np.linalg.norm(np.diff(remaining_path(p, path), axis=0), axis=1).sum())
 
 
 def steering_point(nav: "WalkableMap", position: np.ndarray, path: np.ndarray, lookahead: float = 1.5,
