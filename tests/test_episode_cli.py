@@ -39,13 +39,14 @@ def policy(tmp_path_factory):
 def test_rollout_cli_end_to_end(policy, tmp_path, capsys):
     out = tmp_path / "ep"
     code = main(["rollout", "--scene", "living_room_01", "--instruction", "wave your right hand", "--policy",
-                 str(policy), "--seed", "3", "--out", str(out)])
+                 str(policy), "--seed", "3", "--speed", "0.5", "--out", str(out)])
     assert code == 0, capsys.readouterr().err
     text = capsys.readouterr().out
     assert "episode   living_room_01" in text and "checks" in text
     ep = load_episode(out)
     meta = ep.meta
     assert meta["instructions"] == ["wave your right hand"] and meta["seed"] == 3 and meta["policy"] == str(policy)
+    assert meta["speed_m"] == 0.5
     planned = meta["plans"][0]["stages"]
     assert planned[-1]["kind"] == "hand_held" and planned[-1]["motion_type"] == "wave_right_hand"
     assert len(meta["stages"]) >= 1 and "checks" in meta and meta["interrupted"] is False
@@ -79,6 +80,8 @@ def test_bad_input_is_one_line_and_exit_2(policy, tmp_path, capsys):
     assert err.count("\n") == 0 and "no object like 'piano' in living_room_01" in err
     assert main(base + ["--instruction", "wave", "--start", "0.0", "-1.9", "0"]) == 2  # inside the sofa
     assert "inside furniture" in capsys.readouterr().err
+    assert main(base + ["--instruction", "wave", "--speed", "2.5"]) == 2
+    assert "speed 2.5 m per window is outside 0.1-0.8" in capsys.readouterr().err
     missing = ["rollout", "--scene", "living_room_01", "--instruction", "wave", "--policy", str(tmp_path / "none"),
                "--out", str(tmp_path / "y")]
     assert main(missing) == 2 and "no trained policy" in capsys.readouterr().err

@@ -22,6 +22,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--steps", type=int, default=None, help="denoising steps (default: the policy's)")
     p.add_argument("--policy", default=None, help="policy folder or name under policies/ (default policies/default)")
+    p.add_argument("--speed", type=float, default=None, metavar="M",
+                   help="walking speed as the locomotion goal's length, m per 1.4 s window (0.1-0.8, default 0.8)")
     p.add_argument("--video", action="store_true", help="also render OUT/episode.mp4")
     p.add_argument("--no-checks", action="store_true", help="skip the physical checks report")
     p.add_argument("--out", type=Path, required=True, help="output folder")
@@ -55,11 +57,14 @@ def run(args: argparse.Namespace) -> int:
 
     from hsi_sim.rollout.session import Instruction, run_episode
 
+    from hsi_sim.rollout.engine import RolloutSettings
+
     goal = np.asarray(args.goal) if args.goal else None
+    settings = RolloutSettings(seed=args.seed, **({} if args.speed is None else {"speed_m": args.speed}))
     try:
         ep = run_episode(args.scene, [Instruction(args.instruction, goal)], args.out, args.policy,
                          tuple(args.start) if args.start else None, args.seed, args.steps, args.video,
-                         on_stage=stage_printer(), checks=not args.no_checks)
+                         settings=settings, on_stage=stage_printer(), checks=not args.no_checks)
     except KeyboardInterrupt:
         print(f"hsi-sim: interrupted; what was generated is saved in {args.out}", file=sys.stderr)
         return 130

@@ -17,7 +17,8 @@ between the 10 fps frames); the stage scheduler gives p(stage ends).
 Stage ends and success:
 - locomotion: the pelvis within ``arrive_m`` of the goal (the stage's own ``arrive_m`` when it is
   tighter: walks to a grasp or place spot), or within 1.5 · that when p ≥ threshold, or within
-  the settings' ``arrive_m`` when the window stopped (pelvis moved < ``STALLED_M``);
+  the settings' ``arrive_m`` when the walk stopped (a window's pelvis moved < ``STALLED_M``, or
+  2 windows came no closer);
 - reach: a grasp — the hand's index knuckle at its closest to the grasp point, closer than
   ``grasp_m`` — then p ≥ threshold or one more window; the weld switches on at that frame (a reach
   for furniture, no object: the closest approach closer than ``grasp_m``, the hand moving away);
@@ -72,6 +73,8 @@ class RolloutSettings:
     max_stage_s: float = 15.0
     guidance: bool = True
     lookahead_m: float = 1.5
+    speed_m: float = LOCOMOTION_LOOKAHEAD  # the user's speed: the locomotion goal's length cap (m per window,
+    # 0.1-0.8; the corpus's windows carry min(distance left, 0.8), so a shorter one walks slower)
     max_windows: int | None = None  # overrides every stage's length guard (benchmarks)
     hold_windows: int = 1  # windows the last stage of an episode goes on after it ended (it settles there)
     straight_line: bool = False  # locomotion heads straight for the goal, no path (the scene-blind baseline)
@@ -131,6 +134,9 @@ def start_pose(pose: np.ndarray, xy: np.ndarray, heading: float) -> np.ndarray:
 class RolloutEngine:
     def __init__(self, scene: Scene, policy: Policy, settings: RolloutSettings = RolloutSettings()) -> None:
         self.scene, self.policy, self.settings = scene, policy, settings
+        if not 0.1 <= settings.speed_m <= LOCOMOTION_LOOKAHEAD:
+            raise UserError(f"speed {settings.speed_m:g} m per window is outside 0.1-{LOCOMOTION_LOOKAHEAD:g} "
+                            "(what the policy was trained on); choose one in that range")
         if settings.threads is not None:
             torch.set_num_threads(settings.threads)
         self.cfg = policy.generator.cfg
@@ -180,8 +186,8 @@ class RolloutEngine:
             target = subgoal if stage.kind == LOCOMOTION and subgoal is not None else stage.pelvis_goal
             pelvis = sk.to_frame(np.r_[target, 0.0][None, None], origin, yaw)[0, 0, :2]
             dist = float(np.linalg.norm(pelvis))
-            if stage.kind == LOCOMOTION and dist > LOCOMOTION_LOOKAHEAD:
-                pelvis *= LOCOMOTION_LOOKAHEAD / dist
+            if stage.kind == LOCOMOTION and dist > self.settings.speed_m:
+                pelvis *= self.settings.speed_m / dist
         return hand, has_hand, pelvis, has_pelvis
 
     def _window(self, state: RolloutState, stage: Stage, text: np.ndarray, progress: int,
@@ -265,6 +271,7 @@ class RolloutEngine:
         if s.max_windows is not None:
             max_windows, limit_s = s.max_windows, s.max_windows * (self.cfg.frames - self.cfg.history) / self.cfg.fps
         progress, after_event = 0, None
+        best_dist, best_k = np.inf, 0
         self._current = res
         for k in range(max_windows):
             pelvis = state.joints10[-1][sk.PELVIS, :2]
@@ -275,7 +282,7 @@ class RolloutEngine:
                 except UserError:
                     pass  # off the map for a moment (a corner cut): keep following the last path
             subgoal = None if path is None else path[-1] if not steer or s.straight_line else \
-                steering_point(self.nav, pelvis, path, s.lookahead_m, LOCOMOTION_LOOKAHEAD)
+                steering_point(self.nav, pelvis, path, s.lookahead_m, s.speed_m)
             new10, p = self._window(state, stage, text, progress, subgoal)
             res.windows, res.end_probability = k + 1, p
             progress += (self.cfg.frames - self.cfg.history) * self.step
@@ -292,7 +299,10 @@ class RolloutEngine:
             if stage.kind == LOCOMOTION:
                 dist = float(np.linalg.norm(last[sk.PELVIS, :2] - stage.pelvis_goal))
                 arrive = s.arrive_m if stage.arrive_m is None else min(s.arrive_m, stage.arrive_m)
-                stalled = float(np.linalg.norm(new10[-1, sk.PELVIS, :2] - new10[0, sk.PELVIS, :2])) < STALLED_M
+                if dist < best_dist - 0.02:
+                    best_dist, best_k = dist, k
+                stalled = (float(np.linalg.norm(new10[-1, sk.PELVIS, :2] - new10[0, sk.PELVIS, :2])) < STALLED_M
+                           or k - best_k >= 2)  # standing still, or 2 windows without getting closer
                 if dist < arrive or (end and dist < 1.5 * arrive) or (stalled and dist < s.arrive_m):
                     res.success, res.reason = True, f"arrived ({dist:.2f} m from the goal)"
                     break

@@ -64,6 +64,7 @@ def run_episode(scene_ref: str, instructions: list[Instruction], out: str | Path
     meta = {"scene": scene.name, "instructions": [i.text for i in instructions], "seed": seed,
             "policy": str(pol.folder), "sampler": type(pol.generator.sampler).__name__,
             "sampler_steps": len(pol.generator.sampler.timesteps()), "start": [x, y, heading_deg],
+            "speed_m": engine.settings.speed_m,
             "plans": [], "interrupted": False}
     t_gen = time.perf_counter()
     interrupted = False
