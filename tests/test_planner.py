@@ -226,6 +226,22 @@ def test_it_is_the_held_object_and_objects_move(living):
     _check_floor(living, plan)
 
 
+def test_put_down_avoids_objects_already_on_the_surface(living):
+    """A put-down target whose spot another object covers moves to a free part of the surface."""
+    first = living.plan("grab the remote", standing(1.5, 0.5))
+    free = living.plan("put it on the side table", first.final_state).stages[-1].hand_goal
+    living.reset()
+    first = living.plan("grab the remote", standing(1.5, 0.5))
+    vase = living.object_pose["vase_0"].copy()
+    vase[:3] = free  # the vase stands exactly where the remote would go
+    living.set_object_poses({"vase_0": vase})
+    moved = living.plan("put it on the side table", first.final_state).stages[-1].hand_goal
+    gap = float(np.linalg.norm(moved[:2] - vase[:2]))
+    assert gap > living._radius("remote_0") + living._radius("vase_0")
+    place = living.scene.index.objects["side_table_0"].anchor("place")
+    assert np.all(np.abs(moved[:2] - place.pos[:2]) <= 0.7 * place.size[:2] + 1e-9) and moved[2] == free[2]
+
+
 def test_explicit_goals_override_grounding(living):
     at = standing(1.5, 0.5)
     (walk,) = living.plan("walk over there", at, np.array([-1.0, 1.0, 0.0])).stages

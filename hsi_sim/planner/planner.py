@@ -570,11 +570,7 @@ class Planner:
                 raise UserError(self._unreachable(support, "no free floor beside its surface"))
         stages += self._walk_stage(w, spot, support, self._cat(support), REACH_ARRIVE)
         if place is not None:
-            c, s = math.cos(place.facing), math.sin(place.facing)
-            d = w.state.pelvis_xy - place.pos[:2]
-            local = np.clip([c * d[0] + s * d[1], -s * d[0] + c * d[1]], -0.7 * place.size[:2], 0.7 * place.size[:2])
-            target = np.array([place.pos[0] + c * local[0] - s * local[1], place.pos[1] + s * local[0] + c * local[1],
-                               place.pos[2] + self._base[name] + 0.002])
+            target = self._free_place_point(place, name, w)
         hand = w.state.hand or "right"
         stages.append(Stage("release", "put_down", stage_text("put_down", self._cat(name), self._cat(support)),
                             target=name, hand_goal=target, hand=hand, anchor="place", support=support,
@@ -586,6 +582,32 @@ class Planner:
         if support:
             w.last_place = support
         return stages
+
+    def _free_place_point(self, place: Anchor, name: str, w: _World) -> np.ndarray:
+        """Where ``name``'s origin goes on ``place``: the surface point nearest the character (within
+        0.7 of the half extents) whose footprint no other object's covers (on a 5 cm lattice over the
+        surface; the nearest point when all are covered); z = surface + the object's base + 2 mm."""
+        c, s = math.cos(place.facing), math.sin(place.facing)
+        d = w.state.pelvis_xy - place.pos[:2]
+        lim = 0.7 * place.size[:2]
+        near = np.clip([c * d[0] + s * d[1], -s * d[0] + c * d[1]], -lim, lim)
+        gx, gy = (np.linspace(-m, m, max(1, int(2 * m / 0.05) + 1)) for m in lim)
+        local = np.stack(np.meshgrid(gx, gy, indexing="ij"), axis=-1).reshape(-1, 2)
+        local = local[np.argsort(np.linalg.norm(local - near, axis=1), kind="stable")]
+        local = np.vstack([near[None], local])
+        xy = place.pos[:2] + local @ np.array([[c, s], [-s, c]])
+        mine = self._radius(name)
+        free = np.ones(len(xy), bool)
+        for other, pose in w.object_pose.items():
+            if other != name and abs(pose[2] - place.pos[2]) < 0.3:
+                free &= np.linalg.norm(xy - pose[:2], axis=1) > mine + self._radius(other)
+        k = int(np.argmax(free)) if free.any() else 0
+        return np.array([xy[k, 0], xy[k, 1], place.pos[2] + self._base[name] + 0.002])
+
+    def _radius(self, name: str) -> float:
+        """Half the larger horizontal extent (m) of an object's box (its footprint's radius)."""
+        box = self.scene.index.objects[name].aabb
+        return 0.5 * float(np.max(box[1, :2] - box[0, :2]))
 
     def _support_under(self, goal: np.ndarray, w: _World) -> str | None:
         """The furniture whose place surface is nearest below / around a goal point."""
