@@ -223,6 +223,26 @@ def test_body_guidance_steps_the_body_out_of_furniture(scene):
     np.testing.assert_allclose(same, free, atol=1e-5)
 
 
+def test_turn_guidance_pivots_on_the_spot_to_the_goal_heading():
+    from hsi_sim.rollout.guidance import TurnGuidance
+    mean, std = np.zeros((28, 3)), np.ones((28, 3))
+    pose = BodyShape.default().rest - BodyShape.default().rest[0] * (1, 1, 0)
+    motion = np.repeat(pose[None], 16, axis=0) + np.linspace(0, 0.2, 16)[:, None, None] * (1.0, 0.0, 0.0)  # drifting
+    g = TurnGuidance(mean, std, history=2, fps=10.0).frame(np.zeros(3), 0.3, 0.3 + 2.4)  # 2.4 rad to the left
+    out = g(torch.tensor(motion.reshape(1, 16, -1), dtype=torch.float32), torch.tensor([1])).numpy().reshape(16, 28, 3)
+    np.testing.assert_allclose(out[:2], motion[:2], atol=1e-6)  # history untouched
+    head = sk.heading(out.astype(np.float64))
+    assert abs(float(head[-1] - sk.heading(pose) - 2.4)) < 1e-4  # facing the goal at the end
+    assert np.all(np.diff(np.unwrap(head[1:])) >= -1e-6)  # turning one way, to the left
+    np.testing.assert_allclose(out[2:, sk.PELVIS, :2], np.repeat(motion[1:2, sk.PELVIS, :2], 14, 0), atol=1e-5)  # on the spot
+    np.testing.assert_allclose(out[..., 2], motion[..., 2], atol=1e-5)
+    bones = lambda m: np.linalg.norm(m - m[:, :1], axis=-1)  # noqa: E731
+    np.testing.assert_allclose(bones(out), bones(motion), atol=1e-5)  # each frame turns rigidly
+    none = TurnGuidance(mean, std).frame(np.zeros(3), 0.0, None)
+    x = torch.tensor(motion.reshape(1, 16, -1), dtype=torch.float32)
+    assert none(x, torch.tensor([1])) is x
+
+
 def test_ctrl_c_inside_a_stage_keeps_it_in_the_record(scene, tiny_policy):
     engine = RolloutEngine(scene, tiny_policy, RolloutSettings(seed=0, max_stage_s=10.0))
     nav = scene.walkable(0.25)

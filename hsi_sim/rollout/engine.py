@@ -44,11 +44,13 @@ import torch
 
 from hsi_sim import skeleton as sk
 from hsi_sim.conditions.voxels import LOCOMOTION, LOCOMOTION_LOOKAHEAD, DynamicStamp, LocalVoxelizer, as_channels
+from hsi_sim.corpus.build import TURN_BEFORE_WALK
 from hsi_sim.corpus.format import STAGES
+from hsi_sim.corpus.text import TEMPLATES
 from hsi_sim.errors import UserError
 from hsi_sim.model.denoiser import single_conditions
 from hsi_sim.planner.stages import Stage
-from hsi_sim.rollout.guidance import BodyGuidance, HandGuidance, ReachGuidance, SeatGuidance, compose
+from hsi_sim.rollout.guidance import BodyGuidance, HandGuidance, ReachGuidance, SeatGuidance, TurnGuidance, compose
 from hsi_sim.rollout.objects import LEVEL_M, ObjectTracker
 from hsi_sim.rollout.policy import Policy
 from hsi_sim.scene import Scene
@@ -57,6 +59,8 @@ from hsi_sim.scene.navigation import steering_point
 OUT_FPS = 30.0
 FINGER = {"left": sk.INDEX["left_index1"], "right": sk.INDEX["right_index1"]}
 REACH_PATIENCE = 4  # reach / release: windows before p >= threshold without the grasp / place fails the stage
+TURN_WINDOWS = 3  # at most this many windows of turning on the spot before a walk
+TURNED = np.deg2rad(20.0)  # facing the way within this ends the turn
 STALLED_M = 0.05  # m: a locomotion window whose pelvis moved less than this has stopped
 REACHED_M = 0.20  # the paper's "time used" threshold for reaching
 BODY_GUIDED = (LOCOMOTION, "reach", "release")  # stages whose body BodyGuidance keeps out of furniture
@@ -83,6 +87,7 @@ class RolloutSettings:
     reach_guidance: bool = True  # pull the predicted hand onto reach / release targets (guidance.ReachGuidance)
     seat_guidance: bool = True  # pull the sitting / lying body onto its pelvis goal (guidance.SeatGuidance)
     body_guidance: bool = True  # shift the standing body out of furniture (guidance.BodyGuidance)
+    turn_first: bool = True  # turn on the spot before a walk whose way lies behind (RolloutEngine._turn_first)
     threads: int | None = 1  # torch intra-op threads (batch-1 windows: 1 thread 38 ms, 2 threads 72 ms measured)
 
 
@@ -103,6 +108,7 @@ class StageResult:
     seconds: float = 0.0
     progress: int = 0  # the progress frame number the next window of this stage would get
     held_windows: int = 0  # windows generated after the stage ended (``RolloutEngine.hold``)
+    turn_windows: int = 0  # locomotion: windows turning on the spot before the walk (``RolloutEngine._turn_first``)
 
     def as_json(self) -> dict:
         return {**self.stage.as_json(), "start_frame": self.start, "end_frame": self.end, "windows": self.windows,
@@ -110,7 +116,8 @@ class StageResult:
                 "grasp_frame": self.grasp_frame, "release_frame": self.release_frame,
                 "closest_m": None if self.closest_m is None else round(self.closest_m, 4),
                 "contact_frame": self.contact_frame, "reached_frame": self.reached_frame,
-                "held_windows": self.held_windows, "seconds": round(self.seconds, 3)}
+                "held_windows": self.held_windows, "turn_windows": self.turn_windows,
+                "seconds": round(self.seconds, 3)}
 
 
 @dataclass
@@ -154,6 +161,7 @@ class RolloutEngine:
             if settings.reach_guidance and g.sampler.guide_steps > 0 else None
         self.seat = SeatGuidance(g.mean.numpy(), g.std.numpy(), history=self.cfg.history) \
             if settings.seat_guidance and g.sampler.guide_steps > 0 else None
+        self.turn = TurnGuidance(g.mean.numpy(), g.std.numpy(), history=self.cfg.history, fps=self.cfg.fps)
         self.body = BodyGuidance(self.grid, scene.index.bounds, g.mean.numpy(), g.std.numpy(), history=self.cfg.history) \
             if settings.body_guidance and g.sampler.guide_steps > 0 else None
         self.generator = torch.Generator().manual_seed(settings.seed)
@@ -191,7 +199,7 @@ class RolloutEngine:
         return hand, has_hand, pelvis, has_pelvis
 
     def _window(self, state: RolloutState, stage: Stage, text: np.ndarray, progress: int,
-                subgoal: np.ndarray | None) -> tuple[np.ndarray, float]:
+                subgoal: np.ndarray | None, heading_goal: float | None = None) -> tuple[np.ndarray, float]:
         """Sample one window; returns (its 14 new frames (14, 28, 3) world, p(stage ends))."""
         t0 = time.perf_counter()
         hist = np.stack(state.joints10[-self.cfg.history:])
@@ -216,7 +224,8 @@ class RolloutEngine:
         body = None
         if self.body is not None and stage.need_scene and stage.kind in BODY_GUIDED:
             body = self.body.frame(origin, yaw)
-        guide = compose(body, self.guidance.frame(origin, yaw) if self.guidance is not None else None, reach, seat)
+        turn = self.turn.frame(origin, yaw, heading_goal) if heading_goal is not None else None
+        guide = compose(turn, body, self.guidance.frame(origin, yaw) if self.guidance is not None else None, reach, seat)
         canon_hist = sk.to_frame(hist[None], origin[None], np.array([yaw]))
         window = self.policy.generator.sample(canon_hist, cond, self.generator, guide)[0].astype(np.float64)
         t2 = time.perf_counter()
@@ -267,6 +276,8 @@ class RolloutEngine:
                 res.reason, res.end = f"no path: {e}", len(state.joints) - 1
                 return res
             limit_s = 10.0 + 2.0 * float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+        if stage.kind == LOCOMOTION and path is not None and not s.straight_line and s.turn_first:
+            self._turn_first(state, stage, path, res)
         max_windows = max(1, int(np.ceil(limit_s * self.cfg.fps / (self.cfg.frames - self.cfg.history))))
         if s.max_windows is not None:
             max_windows, limit_s = s.max_windows, s.max_windows * (self.cfg.frames - self.cfg.history) / self.cfg.fps
@@ -284,7 +295,7 @@ class RolloutEngine:
             subgoal = None if path is None else path[-1] if not steer or s.straight_line else \
                 steering_point(self.nav, pelvis, path, s.lookahead_m, s.speed_m)
             new10, p = self._window(state, stage, text, progress, subgoal)
-            res.windows, res.end_probability = k + 1, p
+            res.windows, res.end_probability = res.turn_windows + k + 1, p
             progress += (self.cfg.frames - self.cfg.history) * self.step
             fine = self._append(state, new10)
             t0 = time.perf_counter()
@@ -327,6 +338,34 @@ class RolloutEngine:
         res.end, res.progress = len(state.joints), progress
         res.seconds = time.perf_counter() - t_start
         return res
+
+    def _turn_first(self, state: RolloutState, stage: Stage, path: np.ndarray, res: StageResult) -> None:
+        """Turn on the spot when the way to go is ``TURN_BEFORE_WALK`` or more off the heading, as
+        the corpus does before its walks (their windows all start facing the path): windows with
+        the corpus's turn text and ``guidance.TurnGuidance``, until facing within ``TURNED`` (at most
+        ``TURN_WINDOWS``); they count towards ``res`` (``res.turn_windows``)."""
+        last = state.joints10[-1]
+        pelvis = last[sk.PELVIS, :2]
+        ahead = steering_point(self.nav, pelvis, path, self.settings.lookahead_m, self.settings.speed_m) - pelvis
+        if float(np.linalg.norm(ahead)) < 0.1:
+            return
+        want = float(np.arctan2(ahead[1], ahead[0]))
+        off = lambda pose: abs(float((want - sk.heading(pose) + np.pi) % (2 * np.pi) - np.pi))  # noqa: E731
+        if off(last) < TURN_BEFORE_WALK:
+            return
+        turn = Stage(LOCOMOTION, "turn", TEMPLATES["turn"][0], hand=stage.hand, need_scene=stage.need_scene)
+        text = self.policy.text.encode([turn.text])[0]
+        progress = 0
+        for _ in range(TURN_WINDOWS):
+            new10, _p = self._window(state, turn, text, progress, None, heading_goal=want)
+            progress += (self.cfg.frames - self.cfg.history) * self.step
+            fine = self._append(state, new10)
+            self._objects(state, turn, fine, len(state.joints), res)
+            state.joints.extend(fine)
+            res.windows += 1
+            res.turn_windows += 1
+            if off(state.joints10[-1]) < TURNED:
+                break
 
     def hold(self, state: RolloutState, res: StageResult, windows: int) -> None:
         """Go on with an ended stage for ``windows`` windows (same text, goal and progress count), so an

@@ -215,6 +215,44 @@ class BodyGuidance(_WindowEdit):
         return self._x0(motion, x0) if changed else x0
 
 
+class TurnGuidance(_WindowEdit):
+    """Turning on the spot before a walk whose way lies behind, in the last denoising steps.
+
+    The corpus turns like this (``corpus.build``: a pivot about the pelvis's vertical axis at up to
+    180 deg/s, smoothstep-eased): frame k of the window's new frames is rotated about the last
+    history frame's pelvis so that its heading is ψ_k = ψ_0 + Δ · e(min(1, (k + 1) / K)), Δ the
+    turn still to do (canonical), K = max(2, |Δ| / π · fps) frames, e(t) = t² (3 − 2t), and its
+    pelvis (x, y) is pinned there: the model gives the pose, the guidance the amount and side."""
+
+    def __init__(self, mean: np.ndarray, std: np.ndarray, history: int = 2, fps: float = 10.0) -> None:
+        super().__init__(mean, std)
+        self.history, self.fps = int(history), float(fps)
+        self.goal = None  # the heading to face, canonical (rad)
+
+    def frame(self, origin: np.ndarray, yaw: float, heading_goal: float | None) -> "TurnGuidance":
+        """``heading_goal``: the world heading (rad) to face; the canonical frame's yaw is ``yaw``."""
+        self.goal = None if heading_goal is None else float((heading_goal - yaw + np.pi) % (2 * np.pi) - np.pi)
+        return self
+
+    def __call__(self, x0: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
+        if self.goal is None:
+            return x0
+        motion = self._motion(x0)
+        h = self.history
+        for i in range(len(motion)):
+            pivot = np.r_[motion[i, h - 1, sk.PELVIS, :2], 0.0]
+            start = float(sk.heading(motion[i, h - 1]))
+            delta = (self.goal - start + np.pi) % (2 * np.pi) - np.pi
+            frames = motion[i, h:]
+            span = max(2.0, abs(delta) / np.pi * self.fps)
+            e = np.minimum(1.0, (np.arange(len(frames)) + 1) / span)
+            want = start + delta * e * e * (3.0 - 2.0 * e)
+            rot = sk.yaw_matrix(want - sk.heading(frames))  # (F, 3, 3)
+            centred = frames - np.c_[frames[:, sk.PELVIS, :2], np.zeros(len(frames))][:, None, :]
+            motion[i, h:] = np.einsum("fij,fkj->fki", rot, centred) + pivot
+        return self._x0(motion, x0)
+
+
 def compose(*guides):
     """One guide applying several in order (None entries skipped)."""
     guides = [g for g in guides if g is not None]
