@@ -59,7 +59,9 @@ from hsi_sim.scene.navigation import steering_point
 OUT_FPS = 30.0
 FINGER = {"left": sk.INDEX["left_index1"], "right": sk.INDEX["right_index1"]}
 REACH_PATIENCE = 4  # reach / release: windows before p >= threshold without the grasp / place fails the stage
-TURN_WINDOWS = 3  # at most this many windows of turning on the spot before a walk
+TURN_WINDOWS = 3  # at most this many windows per turn on the spot
+TURN_MID_WALK = np.deg2rad(100.0)  # a walk whose way gets this far off the heading turns again
+MAX_TURN_WINDOWS = 9  # turning windows per locomotion stage, at most
 TURNED = np.deg2rad(20.0)  # facing the way within this ends the turn
 STALLED_M = 0.05  # m: a locomotion window whose pelvis moved less than this has stopped
 REACHED_M = 0.20  # the paper's "time used" threshold for reaching
@@ -87,7 +89,7 @@ class RolloutSettings:
     reach_guidance: bool = True  # pull the predicted hand onto reach / release targets (guidance.ReachGuidance)
     seat_guidance: bool = True  # pull the sitting / lying body onto its pelvis goal (guidance.SeatGuidance)
     body_guidance: bool = True  # shift the standing body out of furniture (guidance.BodyGuidance)
-    turn_first: bool = True  # turn on the spot before a walk whose way lies behind (RolloutEngine._turn_first)
+    turn_first: bool = True  # turn on the spot before (and during) a walk whose way lies behind (RolloutEngine._turn)
     threads: int | None = 1  # torch intra-op threads (batch-1 windows: 1 thread 38 ms, 2 threads 72 ms measured)
 
 
@@ -108,7 +110,7 @@ class StageResult:
     seconds: float = 0.0
     progress: int = 0  # the progress frame number the next window of this stage would get
     held_windows: int = 0  # windows generated after the stage ended (``RolloutEngine.hold``)
-    turn_windows: int = 0  # locomotion: windows turning on the spot before the walk (``RolloutEngine._turn_first``)
+    turn_windows: int = 0  # locomotion: windows turning on the spot (``RolloutEngine._turn``)
 
     def as_json(self) -> dict:
         return {**self.stage.as_json(), "start_frame": self.start, "end_frame": self.end, "windows": self.windows,
@@ -276,8 +278,9 @@ class RolloutEngine:
                 res.reason, res.end = f"no path: {e}", len(state.joints) - 1
                 return res
             limit_s = 10.0 + 2.0 * float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
-        if stage.kind == LOCOMOTION and path is not None and not s.straight_line and s.turn_first:
-            self._turn_first(state, stage, path, res)
+        turning = stage.kind == LOCOMOTION and path is not None and not s.straight_line and s.turn_first
+        if turning:
+            self._turn(state, stage, path, res, TURN_BEFORE_WALK)
         max_windows = max(1, int(np.ceil(limit_s * self.cfg.fps / (self.cfg.frames - self.cfg.history))))
         if s.max_windows is not None:
             max_windows, limit_s = s.max_windows, s.max_windows * (self.cfg.frames - self.cfg.history) / self.cfg.fps
@@ -292,6 +295,9 @@ class RolloutEngine:
                     path = self.nav.shortest_path(pelvis, stage.pelvis_goal, snap=0.6)
                 except UserError:
                     pass  # off the map for a moment (a corner cut): keep following the last path
+            if turning and k > 0 and res.turn_windows < MAX_TURN_WINDOWS:
+                self._turn(state, stage, path, res, TURN_MID_WALK)  # the way got behind (an overshoot)
+                pelvis = state.joints10[-1][sk.PELVIS, :2]
             subgoal = None if path is None else path[-1] if not steer or s.straight_line else \
                 steering_point(self.nav, pelvis, path, s.lookahead_m, s.speed_m)
             new10, p = self._window(state, stage, text, progress, subgoal)
@@ -339,11 +345,12 @@ class RolloutEngine:
         res.seconds = time.perf_counter() - t_start
         return res
 
-    def _turn_first(self, state: RolloutState, stage: Stage, path: np.ndarray, res: StageResult) -> None:
-        """Turn on the spot when the way to go is ``TURN_BEFORE_WALK`` or more off the heading, as
-        the corpus does before its walks (their windows all start facing the path): windows with
-        the corpus's turn text and ``guidance.TurnGuidance``, until facing within ``TURNED`` (at most
-        ``TURN_WINDOWS``); they count towards ``res`` (``res.turn_windows``)."""
+    def _turn(self, state: RolloutState, stage: Stage, path: np.ndarray, res: StageResult, threshold: float) -> None:
+        """Turn on the spot when the way to go is ``threshold`` rad or more off the heading, as the
+        corpus does before its walks (their windows all start facing the path; the model alone
+        dithers with its goal behind it): windows with the corpus's turn text and
+        ``guidance.TurnGuidance``, until facing within ``TURNED`` (at most ``TURN_WINDOWS``); they
+        count towards ``res`` (``res.turn_windows``)."""
         last = state.joints10[-1]
         pelvis = last[sk.PELVIS, :2]
         ahead = steering_point(self.nav, pelvis, path, self.settings.lookahead_m, self.settings.speed_m) - pelvis
@@ -351,7 +358,7 @@ class RolloutEngine:
             return
         want = float(np.arctan2(ahead[1], ahead[0]))
         off = lambda pose: abs(float((want - sk.heading(pose) + np.pi) % (2 * np.pi) - np.pi))  # noqa: E731
-        if off(last) < TURN_BEFORE_WALK:
+        if off(last) < threshold:
             return
         turn = Stage(LOCOMOTION, "turn", TEMPLATES["turn"][0], hand=stage.hand, need_scene=stage.need_scene)
         text = self.policy.text.encode([turn.text])[0]
