@@ -259,7 +259,8 @@ def pick_and_place(policy, trials: int, seed: int) -> dict:
             rel = next((r for r in engine.objects.releases if r.name == target), None)
             ok = bool(rel is not None and rel.drop.came_to_rest and support is not None
                       and rel.drop.support is not None and rel.drop.support.startswith(support))
-            rows.append({"scene": name, "text": text, "success": ok, "stages_ok": all(r.success for r in state.stages)
+            rows.append({"scene": name, "text": text, "start": [float(v) for v in a], "seed": seed + i, "success": ok,
+                         "came_to_rest": None if rel is None else bool(rel.drop.came_to_rest), "stages_ok": all(r.success for r in state.stages)
                          and len(state.stages) == len(plan.stages), "support": None if rel is None else rel.drop.support,
                          "wanted": support, **_first_failure(state, plan)})
             bar.update(1)

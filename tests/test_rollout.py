@@ -152,24 +152,38 @@ def test_remaining_path_length():
     assert remaining_length(np.array([5.0, 5.0]), path) == pytest.approx(0.0)
 
 
-def test_reach_guidance_lands_the_hand_on_the_target():
+def _arms_down(pose):
+    pose = pose.copy()
+    for side in ("left", "right"):
+        top = pose[sk.INDEX[f"{side}_shoulder"]].copy()
+        for name, drop in (("elbow", 0.28), ("wrist", 0.52), ("index1", 0.6), ("ring1", 0.6)):
+            pose[sk.INDEX[f"{side}_{name}"]] = top - (0.0, 0.0, drop)
+    return pose
+
+
+def _bones(m):
+    return np.stack([np.linalg.norm(m[..., j, :] - m[..., p, :], axis=-1) for j, p in enumerate(sk.PARENTS) if p >= 0], -1)
+
+
+def test_reach_guidance_lands_the_hand_on_the_target_with_bones_kept():
     from hsi_sim.rollout.guidance import ReachGuidance
     mean, std = np.zeros((28, 3)), np.ones((28, 3))
-    rng = np.random.default_rng(0)
-    motion = rng.normal(0, 0.1, (1, 16, 28, 3))
-    j = sk.INDEX["right_index1"]
-    motion[0, :, j] = np.linspace([0.2, -0.2, 1.0], [0.5, -0.2, 0.9], 16)  # the knuckle moves towards x
-    target = np.array([0.6, -0.1, 0.95])  # within 0.35 m of the path's closest point
-    g = ReachGuidance(mean, std).frame(np.zeros(3), 0.0, target, "right")
-    out = g(torch.tensor(motion.reshape(1, 16, -1), dtype=torch.float32), torch.tensor([1])).numpy().reshape(16, 28, 3)
-    d = np.linalg.norm(out[2:, j] - target, axis=1)
-    assert d.min() < 1e-5  # the closest frame is on the target
-    np.testing.assert_array_equal(out[:2], motion[0, :2].astype(np.float32))  # history untouched
-    moved = np.abs(out - motion[0]).max(axis=-1) > 1e-6
-    assert set(np.flatnonzero(moved.any(axis=0))) <= {sk.INDEX[n] for n in ("right_wrist", "right_index1", "right_ring1")}
+    pose = _arms_down(BodyShape.default().rest - BodyShape.default().rest[0] * (1, 1, 0))
+    motion = np.repeat(pose[None], 16, axis=0)
+    j, sh = sk.INDEX["right_index1"], pose[sk.INDEX["right_shoulder"]]
+    for target, lean in ((sh + (0.3, 0.0, -0.35), False), (sh + (0.55, 0.0, -0.4), True)):  # in reach; beyond the arm
+        g = ReachGuidance(mean, std, radius=0.65).frame(np.zeros(3), 0.0, target, "right")
+        out = g(torch.tensor(motion.reshape(1, 16, -1), dtype=torch.float32),
+                torch.tensor([1])).numpy().reshape(16, 28, 3).astype(np.float64)
+        assert np.linalg.norm(out[2:, j] - target, axis=1).min() < 1e-3  # the closest frame is on the target
+        np.testing.assert_array_equal(out[:2], motion[:2].astype(np.float32))  # history untouched
+        assert np.abs(_bones(out) - _bones(motion)).max() < 1e-4  # every bone keeps its length
+        leaned = np.abs(out[:, sk.INDEX["neck"]] - motion[:, sk.INDEX["neck"]]).max() > 0.02
+        assert leaned == lean
+        np.testing.assert_allclose(out[:, sk.PELVIS], motion[:, sk.PELVIS], atol=1e-5)  # the legs stay put
     far = ReachGuidance(mean, std).frame(np.zeros(3), 0.0, np.array([3.0, 3.0, 1.0]), "right")
     same = far(torch.tensor(motion.reshape(1, 16, -1), dtype=torch.float32), torch.tensor([1]))
-    np.testing.assert_allclose(same.numpy().reshape(16, 28, 3), motion[0], atol=1e-6)
+    np.testing.assert_allclose(same.numpy().reshape(16, 28, 3), motion, atol=1e-6)
 
 
 def test_seat_guidance_moves_only_the_lowered_body():

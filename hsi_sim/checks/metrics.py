@@ -261,7 +261,8 @@ def drop_test(scene: Scene, object_name: str, qpos0: np.ndarray, qvel0: np.ndarr
     default; ``object_poses``: release poses (7,) of other dynamic objects (default: as in the
     file). The humanoid is taken out in a copy of the model (its geoms' contype and conaffinity set
     to 0: it falls freely and touches nothing). At rest: linear speed < 1 cm/s and angular
-    < 0.1 rad/s for 0.2 s. ``fell_through``: the centre of mass was more than 1 cm below the floor
+    < 0.1 rad/s for 0.2 s, at every step or on average (moved < 2 mm and turned < 0.02 rad in
+    0.2 s: contact chatter spikes the instantaneous velocities of a still object). ``fell_through``: the centre of mass was more than 1 cm below the floor
     at any step (release included), or, by ``grid`` (static scene SDF with walls), more than 1 cm
     inside static geometry at release or at the end (not checked per step: one SDF lookup costs
     more than a physics step). ``flew_away``: the centre of mass left the room bounds (x, y) or got
@@ -292,6 +293,7 @@ def drop_test(scene: Scene, object_name: str, qpos0: np.ndarray, qvel0: np.ndarr
     fell = bool(start[2] < -FELL_MARGIN or embedded(start))
     still_steps = int(np.ceil(REST_DURATION / model.opt.timestep))
     still, rest_time, travelled, flew = 0, 0.0, 0.0, False
+    recent: list[tuple[np.ndarray, np.ndarray, float]] = []  # (com, quaternion, time) of the last steps
     x0, y0, x1, y1 = scene.index.bounds
     path = [data.qpos[adr].copy()] if record_fps else None
     while data.time < max_time:
@@ -312,6 +314,16 @@ def drop_test(scene: Scene, object_name: str, qpos0: np.ndarray, qvel0: np.ndarr
                 break
         else:
             still = 0
+        # or on average over the rest window: contact chatter (a box on a mesh shelf, hundreds of
+        # contacts) makes the instantaneous velocities spike while the pose does not change
+        recent.append((com.copy(), data.xquat[obj.body_id].copy(), float(data.time)))
+        if len(recent) > still_steps:
+            c0, q0, t0 = recent.pop(0)
+            turned = 2.0 * np.arccos(min(1.0, abs(float(q0 @ data.xquat[obj.body_id]))))
+            if (np.linalg.norm(com - c0) < REST_LINEAR * REST_DURATION
+                    and turned < REST_ANGULAR * REST_DURATION):
+                still, rest_time = still_steps, t0
+                break
     rested = still >= still_steps
     fell |= embedded(data.xipos[obj.body_id])
     supports = _supports(model, data, _root_bodies(model)[model.geom_bodyid] == obj.body_id)

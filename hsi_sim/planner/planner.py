@@ -564,12 +564,19 @@ class Planner:
         else:
             if goal is not None:
                 raise UserError("a put-down goal is (x, y, z): where the object's origin goes")
+            # the point on the surface first (the free one nearest the character), then a spot in
+            # arm's reach of it; for surfaces too big for that, a spot by the anchor
             place = self._place_anchor(sup, w)
-            spot = self._place_spot(place, w)
+            target = self._free_place_point(place, name, w)
+            distance = np.linalg.norm(self._map_xy - target[:2], axis=1)
+            spot = self._spot(w, distance, *APPROACH_NEAR)
+            spot = spot if spot is not None else self._spot(w, distance, *APPROACH)
+            if spot is None:
+                spot = self._place_spot(place, w)
             if spot is None:
                 raise UserError(self._unreachable(support, "no free floor beside its surface"))
         stages += self._walk_stage(w, spot, support, self._cat(support), REACH_ARRIVE)
-        if place is not None:
+        if place is not None:  # from the spot the free point nearest it (no farther than the first)
             target = self._free_place_point(place, name, w)
         hand = w.state.hand or "right"
         stages.append(Stage("release", "put_down", stage_text("put_down", self._cat(name), self._cat(support)),

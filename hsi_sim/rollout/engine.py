@@ -22,7 +22,8 @@ Stage ends and success:
 - reach: a grasp — the hand's index knuckle at its closest to the grasp point, closer than
   ``grasp_m`` — then p ≥ threshold or one more window; the weld switches on at that frame (a reach
   for furniture, no object: the closest approach closer than ``grasp_m``, the hand moving away);
-- release: the held object at its closest to the place point (closer than ``place_m``) — the
+- release: the held object at its closest to the place point (closer than ``place_m``, and over
+  the place surface, ``OVER_SURFACE_M`` inside its edges) — the
   weld switches off there and MuJoCo takes the object until it rests; then p ≥ threshold or one
   more window (either fails when p ≥ threshold comes ``REACH_PATIENCE`` windows in without its
   event; a release that ends without reaching the place lets the object go where it is);
@@ -63,6 +64,8 @@ TURN_WINDOWS = 3  # at most this many windows per turn on the spot
 TURN_MID_WALK = np.deg2rad(100.0)  # a walk whose way gets this far off the heading turns again
 MAX_TURN_WINDOWS = 9  # turning windows per locomotion stage, at most
 TURNED = np.deg2rad(20.0)  # facing the way within this ends the turn
+ON_TARGET_M = 0.02  # m: a hand this close grasps at once (else at its closest approach)
+OVER_SURFACE_M = 0.03  # m: a put-down lets go only this far inside its surface's edges
 STALLED_M = 0.05  # m: a locomotion window whose pelvis moved less than this has stopped
 REACHED_M = 0.20  # the paper's "time used" threshold for reaching
 BODY_GUIDED = (LOCOMOTION, "reach", "release")  # stages whose body BodyGuidance keeps out of furniture
@@ -421,7 +424,7 @@ class RolloutEngine:
             d = np.linalg.norm(fine[:, FINGER[hand]] - tr.grasp_point(stage.target), axis=1)
             i = int(np.argmin(d))
             res.closest_m = float(d[i]) if res.closest_m is None else min(res.closest_m, float(d[i]))
-            if d[i] < self.settings.grasp_m and (i < len(d) - 1 or d[-1] > d.min()):
+            if d[i] < self.settings.grasp_m and (i < len(d) - 1 or d[i] < ON_TARGET_M):  # closest, or on it
                 tr.grasp(stage.target, hand, fine[i], first + i)
                 res.grasp_frame, event = first + i, True
                 held = tr.follow(fine[i:])
@@ -443,6 +446,9 @@ class RolloutEngine:
                 tr.poses[name] = held[-1]
                 i = int(np.argmin(d))
                 res.closest_m = float(d[i]) if res.closest_m is None else min(res.closest_m, float(d[i]))
+                over = self._over_surface(stage, held[:, :2])
+                d = np.where(over, d, np.inf)  # let go only above the surface, not off its edge
+                i = int(np.argmin(d))
                 if d[i] < self.settings.place_m and i < len(d) - 1:
                     tr.poses[name] = held[i]
                     rel = tr.release(first + i)
@@ -459,6 +465,18 @@ class RolloutEngine:
                         poses[j][rel.name] = path[k]
         state.object_poses.extend(poses)
         return event
+
+    def _over_surface(self, stage: Stage, xy: np.ndarray) -> np.ndarray:
+        """(K,) whether points xy (K, 2) lie over the stage's place surface, ``OVER_SURFACE_M`` in
+        from its edges (all True without a place anchor)."""
+        anchor = next((a for o in self.scene.index.objects.values() for a in o.anchors
+                       if stage.anchor_site is not None and a.name == stage.anchor_site and a.kind == "place"), None)
+        if anchor is None:
+            return np.ones(len(xy), bool)
+        c, s_ = np.cos(anchor.facing), np.sin(anchor.facing)
+        d = np.asarray(xy) - anchor.pos[:2]
+        local = np.stack([c * d[:, 0] + s_ * d[:, 1], -s_ * d[:, 0] + c * d[:, 1]], axis=1)
+        return np.all(np.abs(local) <= np.maximum(anchor.size[:2] - OVER_SURFACE_M, 0.0), axis=1)
 
     def run(self, state: RolloutState, stages: list[Stage], progress=None) -> RolloutState:
         """Run ``stages`` in order from ``state``; a failed stage skips the rest. ``progress(stage_result)``

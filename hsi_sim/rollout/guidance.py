@@ -85,16 +85,95 @@ HAND_CHAINS = {side: tuple(sk.INDEX[f"{side}_{n}"] for n in ("wrist", "index1", 
                for side in ("left", "right")}
 
 
+def _descendants(j: int) -> list[int]:
+    out, todo = [], list(sk.children(j))
+    while todo:
+        c = todo.pop()
+        out.append(c)
+        todo.extend(sk.children(c))
+    return sorted(out)
+
+
+UPPER_BODY = tuple(_descendants(sk.INDEX["spine1"]))  # what a lean turns about spine1
+MAX_LEAN = 0.6  # rad: the most a reach leans the upper body
+
+
+def _rotation(axis: np.ndarray, angle: float) -> np.ndarray:
+    """Rodrigues: the rotation (3, 3) by ``angle`` rad about unit ``axis``."""
+    k = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+    return np.eye(3) + np.sin(angle) * k + (1.0 - np.cos(angle)) * (k @ k)
+
+
+def arm_reach(pose: np.ndarray, side: str, knuckle: np.ndarray, reach: float = 0.98) -> np.ndarray:
+    """``pose`` (28, 3) with the ``side`` index knuckle moved to ``knuckle`` (3,) the way a body
+    does it, keeping every bone length: the hand moves rigidly (wrist, knuckles, fingers); when the
+    wrist would be farther from the shoulder than ``reach`` · (upper arm + forearm), the upper body
+    leans towards it first (a rotation about spine1 about the horizontal axis across the way, at
+    most ``MAX_LEAN``); then a two-bone IK places the elbow in the plane of shoulder, wrist and the
+    old elbow. A knuckle out of reach even so is left as near as the arm gets."""
+    out = np.asarray(pose, np.float64).copy()
+    s_, e_, w_ = (sk.INDEX[f"{side}_{n}"] for n in ("shoulder", "elbow", "wrist"))
+    hand = list(HAND_CHAINS[side])
+    k_ = sk.INDEX[f"{side}_index1"]
+    upper = float(np.linalg.norm(out[e_] - out[s_]))
+    fore = float(np.linalg.norm(out[w_] - out[e_]))
+    wrist = np.asarray(knuckle, np.float64) - (out[k_] - out[w_])
+    # lean the upper body when the wrist is out of the arm's reach
+    pivot = out[sk.INDEX["spine1"]].copy()
+    for _ in range(8):
+        gap = float(np.linalg.norm(wrist - out[s_])) - reach * (upper + fore)
+        way = wrist[:2] - pivot[:2]
+        if gap <= 1e-4 or np.linalg.norm(way) < 1e-6:
+            break
+        axis = np.cross([0.0, 0.0, 1.0], np.r_[way / np.linalg.norm(way), 0.0])
+        radius = float(np.linalg.norm(out[s_] - pivot))
+        angle = min(gap / max(radius, 1e-6), MAX_LEAN - _lean(pose, out))
+        if angle <= 1e-6:
+            break
+        r = _rotation(axis / np.linalg.norm(axis), angle)
+        idx = list(UPPER_BODY)
+        out[idx] = (out[idx] - pivot) @ r.T + pivot
+        wrist = np.asarray(knuckle, np.float64) - (out[k_] - out[w_])
+    # two-bone IK: shoulder fixed, wrist as near the wanted place as the arm allows
+    sh = out[s_]
+    d_vec = wrist - sh
+    d = float(np.linalg.norm(d_vec))
+    dirn = d_vec / max(d, 1e-9)
+    d_ok = float(np.clip(d, abs(upper - fore) + 1e-4, upper + fore - 1e-4))
+    wrist = sh + dirn * d_ok
+    along = (upper ** 2 - fore ** 2 + d_ok ** 2) / (2.0 * d_ok)
+    height = float(np.sqrt(max(upper ** 2 - along ** 2, 0.0)))
+    pole = out[e_] - sh
+    pole = pole - (pole @ dirn) * dirn
+    if np.linalg.norm(pole) < 1e-6:
+        pole = np.cross(dirn, [0.0, 0.0, 1.0])
+        pole = pole if np.linalg.norm(pole) > 1e-6 else np.array([1.0, 0.0, 0.0])
+    pole = pole / np.linalg.norm(pole)
+    elbow = sh + dirn * along + pole * height
+    out[hand] += wrist - out[w_]
+    out[e_] = elbow
+    return out
+
+
+def _lean(before: np.ndarray, after: np.ndarray) -> float:
+    """The angle (rad) spine1 -> neck turned between two poses."""
+    i, n = sk.INDEX["spine1"], sk.INDEX["neck"]
+    a, b = before[n] - before[i], after[n] - after[i]
+    return float(np.arccos(np.clip(a @ b / (np.linalg.norm(a) * np.linalg.norm(b)), -1.0, 1.0)))
+
+
 class ReachGuidance(_WindowEdit):
     """Goal guidance for reach and release stages, in the last denoising steps.
 
     With the predicted index knuckle's closest approach to the ``target`` (world, m) at frame k*
     and distance d* ≤ ``radius``, the hand joints of frame k are moved by w_k (target − p_k*),
     w_k = exp(−((k − k*) / σ)²) (σ = ``sigma`` frames, w = 1 after k* while the stage holds the
-    contact), so the predicted reach ends on the target; the IK bends the arm to the moved hand.
-    A prediction that does not come within ``radius`` is left alone (the stage decides)."""
+    contact), so the predicted reach ends on the target; the arm follows the moved hand with bone
+    lengths kept (:func:`arm_reach`: the upper body leans when the target is beyond the arm, a
+    two-bone IK bends the elbow). A prediction that does not come within ``radius`` is left alone
+    (the stage decides)."""
 
-    def __init__(self, mean: np.ndarray, std: np.ndarray, radius: float = 0.5, sigma: float = 2.0,
+    def __init__(self, mean: np.ndarray, std: np.ndarray, radius: float = 0.65, sigma: float = 2.0,
                  history: int = 2) -> None:
         super().__init__(mean, std)
         self.radius, self.sigma, self.history = float(radius), float(sigma), int(history)
@@ -114,7 +193,6 @@ class ReachGuidance(_WindowEdit):
         finger = motion[:, self.history:, sk.INDEX[f"{self.hand}_index1"]]  # (b, w - h, 3) canonical
         d = np.linalg.norm(finger - self.target, axis=-1)
         k = np.argmin(d, axis=1)
-        chain = list(HAND_CHAINS[self.hand])
         for i in range(b):
             if d[i, k[i]] > self.radius:
                 continue
@@ -122,7 +200,9 @@ class ReachGuidance(_WindowEdit):
             frames = np.arange(w - self.history)
             weight = np.where(frames <= k[i], np.exp(-((frames - k[i]) / self.sigma) ** 2),
                               np.exp(-((frames - k[i]) / (3 * self.sigma)) ** 2))
-            motion[i, self.history:, chain] += weight[None, :, None] * shift  # (chain, frames, 3): numpy puts the int+list axes first
+            for f in np.flatnonzero(weight > 1e-3):
+                pose = motion[i, self.history + f]
+                motion[i, self.history + f] = arm_reach(pose, self.hand, finger[i, f] + weight[f] * shift)
         return self._x0(motion, x0)
 
 
