@@ -4,7 +4,7 @@ import pytest
 
 from hsi_sim.errors import UserError
 from hsi_sim.scene import load_scene
-from hsi_sim.scene.navigation import WalkableMap, remaining_length, steering_point
+from hsi_sim.scene.navigation import WalkableMap, off_path, remaining_length, remaining_path, steering_point
 from hsi_sim.scene.occupancy import build_grid
 from hsi_sim.scene.room import build_room
 
@@ -69,6 +69,14 @@ def test_subgoal_ignores_the_part_of_the_path_already_walked(blocked_room):
         assert remaining_length(sub, path) < remaining_length(here, path) - 0.3
         point = steering_point(nav, here, path, 1.5, 0.8)
         assert remaining_length(point, path) < remaining_length(here, path)
+
+
+def test_off_path_and_remaining_path():
+    path = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0]])
+    assert off_path(np.array([1.0, 0.3]), path) == pytest.approx(0.3)
+    assert off_path(np.array([2.5, 1.0]), path) == pytest.approx(0.5)
+    np.testing.assert_allclose(remaining_path(np.array([1.0, 0.3]), path), [[1.0, 0.0], [2.0, 0.0], [2.0, 2.0]])
+    assert remaining_length(np.array([2.4, 1.0]), path) == pytest.approx(1.0)
 
 
 def test_clear_errors_for_bad_goals(blocked_room):

@@ -55,7 +55,7 @@ from hsi_sim.rollout.guidance import BodyGuidance, HandGuidance, ReachGuidance, 
 from hsi_sim.rollout.objects import LEVEL_M, ObjectTracker
 from hsi_sim.rollout.policy import Policy
 from hsi_sim.scene import Scene
-from hsi_sim.scene.navigation import steering_point
+from hsi_sim.scene.navigation import off_path, steering_point
 
 OUT_FPS = 30.0
 FINGER = {"left": sk.INDEX["left_index1"], "right": sk.INDEX["right_index1"]}
@@ -66,6 +66,7 @@ MAX_TURN_WINDOWS = 9  # turning windows per locomotion stage, at most
 TURNED = np.deg2rad(20.0)  # facing the way within this ends the turn
 ON_TARGET_M = 0.02  # m: a hand this close grasps at once (else at its closest approach)
 OVER_SURFACE_M = 0.03  # m: a put-down lets go only this far inside its surface's edges
+REPLAN_M = 0.4  # m: a walk this far from its path plans a new one from where it is
 STALLED_M = 0.05  # m: a locomotion window whose pelvis moved less than this has stopped
 REACHED_M = 0.20  # the paper's "time used" threshold for reaching
 BODY_GUIDED = (LOCOMOTION, "reach", "release")  # stages whose body BodyGuidance keeps out of furniture
@@ -293,8 +294,9 @@ class RolloutEngine:
         for k in range(max_windows):
             pelvis = state.joints10[-1][sk.PELVIS, :2]
             steer = s.subgoals if s.subgoals is not None else self.cfg.locomotion_goal == "path"
-            if path is not None and steer and not s.straight_line and k > 0:
-                try:  # re-planned from where the character is, as the training windows' steering points are
+            if path is not None and steer and not s.straight_line and k > 0 and off_path(pelvis, path) > REPLAN_M:
+                try:  # re-planned from where the character is (the training windows' steering points are);
+                    # only when off the path: re-planning every window flips between ways around an obstacle
                     path = self.nav.shortest_path(pelvis, stage.pelvis_goal, snap=0.6)
                 except UserError:
                     pass  # off the map for a moment (a corner cut): keep following the last path

@@ -191,6 +191,14 @@ def _nearest_on_path(p: np.ndarray, path: np.ndarray) -> tuple[int, float, np.nd
     return k, float(t[k]), foot[k]
 
 
+def off_path(position: np.ndarray, path: np.ndarray) -> float:
+    """Distance (m) from ``position`` (2,) to the polyline ``path`` (K, 2)."""
+    p, path = np.asarray(position, np.float64)[:2], np.asarray(path, np.float64)
+    if len(path) < 2:
+        return float(np.linalg.norm(path[-1] - p)) if len(path) else 0.0
+    return float(np.linalg.norm(_nearest_on_path(p, path)[2] - p))
+
+
 def remaining_path(position: np.ndarray, path: np.ndarray) -> np.ndarray:
     """``path`` (K, 2) from its point nearest ``position`` (2,) on: that point, then the later vertices."""
     p, path = np.asarray(position, np.float64)[:2], np.asarray(path, np.float64)
