@@ -2,11 +2,12 @@
 
 Per window (DESIGN.md's data flow): the canonical frame of the last 2 generated frames (10 fps);
 the dual voxels there with the dynamic objects at their current poses; the stage's text with the
-progress frame number (42 more per window); the stage goal in the canonical frame (locomotion: the
-direction to the stage's goal, length min(distance, 0.8 m), as in the corpus's windows; with
-``subgoals`` the direction to a sub-goal on the walkable map's shortest path instead, its length
-min(path length left, 0.8 m) — measured worse with the default policy, whose training windows
-carry the stage goal, see docs/results.md); the
+progress frame number (42 more per window); the stage goal in the canonical frame (locomotion, as
+the policy was trained, ``GeneratorConfig.locomotion_goal``: "path" — the direction to a sub-goal
+on the walkable map's path still ahead, ``navigation.steering_point``, length min(path left,
+``speed_m``), the path re-planned when the character is ``REPLAN_M`` off it — or "stage" — the
+direction to the stage's goal, length min(distance, ``speed_m``)); a walk whose way lies behind
+first turns on the spot (``_turn``), as every corpus walk starts facing its path; the
 generator samples the window (history kept exactly, hand-penetration guidance in the last
 denoising steps, the standing body of locomotion / reach / release shifted out of furniture
 (``guidance.BodyGuidance``), and for reach / release the predicted hand pulled onto its target there,
