@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import torch
+from scipy.spatial.transform import Rotation
 
 from hsi_sim import skeleton as sk
 from hsi_sim.checks.metrics import scene_sdf
@@ -98,12 +99,6 @@ UPPER_BODY = tuple(_descendants(sk.INDEX["spine1"]))  # what a lean turns about 
 MAX_LEAN = 0.6  # rad: the most a reach leans the upper body
 
 
-def _rotation(axis: np.ndarray, angle: float) -> np.ndarray:
-    """Rodrigues: the rotation (3, 3) by ``angle`` rad about unit ``axis``."""
-    k = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
-    return np.eye(3) + np.sin(angle) * k + (1.0 - np.cos(angle)) * (k @ k)
-
-
 def arm_reach(pose: np.ndarray, side: str, knuckle: np.ndarray, reach: float = 0.98) -> np.ndarray:
     """``pose`` (28, 3) with the ``side`` index knuckle moved to ``knuckle`` (3,) the way a body
     does it, keeping every bone length: the hand moves rigidly (wrist, knuckles, fingers); when the
@@ -130,7 +125,7 @@ def arm_reach(pose: np.ndarray, side: str, knuckle: np.ndarray, reach: float = 0
         angle = min(gap / max(radius, 1e-6), MAX_LEAN - _lean(pose, out))
         if angle <= 1e-6:
             break
-        r = _rotation(axis / np.linalg.norm(axis), angle)
+        r = Rotation.from_rotvec(axis / np.linalg.norm(axis) * angle).as_matrix()
         idx = list(UPPER_BODY)
         out[idx] = (out[idx] - pivot) @ r.T + pivot
         wrist = np.asarray(knuckle, np.float64) - (out[k_] - out[w_])
