@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -107,3 +108,25 @@ def test_interrupted_rollout_saves_its_part(policy, tmp_path):
     ep = load_episode(tmp_path / "ep")
     assert ep.meta["interrupted"] is True and ep.meta["success"] is False
     assert ep.frames > 1 and len(ep.meta["stages"]) == 1 and len(ep.meta["plans"]) == 1
+
+
+@pytest.mark.parametrize("path", sorted((Path(__file__).parents[1] / "examples").glob("*.yaml")), ids=lambda p: p.name)
+def test_example_episodes_plan_from_a_free_start(path):
+    """Every shipped example reads, starts on free floor and plans its first instruction."""
+    from hsi_sim.cli.run import read_episode_file
+    from hsi_sim.planner.planner import Planner
+    from hsi_sim.planner.stages import CharacterState
+    from hsi_sim.scene import load_scene
+
+    spec = read_episode_file(path)
+    scene = load_scene(spec["scene"])
+    if spec["start"] is not None:
+        x, y, heading = spec["start"]
+        assert scene.walkable().is_walkable(np.array([[x, y]]))[0], f"{path.name}: start inside furniture"
+        state = CharacterState(np.array([x, y], float), float(np.deg2rad(heading)))
+    else:
+        from hsi_sim.rollout.session import default_start
+        x, y, heading = default_start(scene)
+        state = CharacterState(np.array([x, y]), float(np.deg2rad(heading)))
+    first = spec["steps"][0]
+    assert Planner(scene).plan(first.text, state, first.goal).stages
