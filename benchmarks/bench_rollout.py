@@ -2,8 +2,10 @@
 
 A walk across living_room_01 (a fixed 8 windows = 336 output frames: the arrival rule is off so
 both configurations do the same work) through everything a rollout does per window — dual voxels,
-diffusion with hand guidance, the stage scheduler, object bookkeeping — and the IK of all frames
-at the end (the checks report is not included). ``rollout_frames_per_s`` uses the trained
+diffusion with the guides, turning on the spot when the way lies behind, the stage scheduler,
+object bookkeeping — and the IK of all frames at the end (the checks report is not included, nor
+the engine's setup: the scene SDF is computed when the engine is made; until 2026-12-13 the first
+window computed it, about 0.35 s of a 1.4 s run). ``rollout_frames_per_s`` uses the trained
 default policy when ``policies/default`` has one (fresh default-size weights otherwise; speed
 does not depend on weight values); ``rollout_frames_per_s_release`` the release configuration
 (8 layers, width 512, 100 DDPM steps) with fresh weights, measured in the same run."""

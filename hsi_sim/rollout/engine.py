@@ -156,6 +156,7 @@ class RolloutEngine:
             torch.set_num_threads(settings.threads)
         self.cfg = policy.generator.cfg
         self.grid = scene.grid()
+        self.grid.sdf()  # the scene SDF the guides read, computed here (setup) rather than in the first window
         self.nav = scene.walkable(0.25)
         self.voxelizer = LocalVoxelizer(self.grid, dynamic=DynamicStamp(scene.model))
         self.data = scene.make_data()

@@ -247,9 +247,12 @@ class BodyGuidance(_WindowEdit):
     def shifts(self, joints: np.ndarray) -> np.ndarray:
         """World horizontal shifts (F, 2) m for world frames ``joints`` (F, 28, 3), before smoothing."""
         centres = 0.5 * (joints[:, self._a] + joints[:, self._b])  # (F, S, 3)
-        d, n = sdf_and_normal(self.grid, self.bounds, centres.reshape(-1, 3))
-        e = np.maximum(self._r - d.reshape(centres.shape[:2]), 0.0)  # (F, S) depths
-        nxy = n.reshape(*centres.shape[:2], 3)[..., :2]
+        e = np.maximum(self._r - scene_sdf(self.grid, self.bounds, centres), 0.0)  # (F, S) depths
+        if not e.any():
+            return np.zeros((len(joints), 2))
+        nxy = np.zeros((*centres.shape[:2], 2))
+        hit = e > 0
+        nxy[hit] = sdf_and_normal(self.grid, self.bounds, centres[hit])[1][:, :2]  # normals where needed
         norm = np.linalg.norm(nxy, axis=-1, keepdims=True)
         # moving along n_xy / |n_xy| raises d at the rate |n_xy|; a near-vertical normal (under a
         # table top) gives no sideways push
