@@ -62,6 +62,7 @@ NEAR_FURNITURE = (0.3, 0.8)  # m from a footprint when walking to furniture with
 ARRIVED = 0.3  # m: no walk when the character is already this close to the spot
 REACH_ARRIVE = 0.12  # m: a walk to a grasp / place / touch spot arrives this close to it (Stage.arrive_m)
 APPROACH_NEAR = (0.5, 0.62)  # m: the part of APPROACH tried first, so a spot is well within arm's reach
+APPROACH_FAR = (0.75, 0.85)  # m: tried when APPROACH has no free floor (the reach guidance leans the body)
 CLEARLY_LEFT = 0.25  # m to the left of the heading before the left hand reaches
 COMFORT_Z = 0.8  # m: of several place anchors the one nearest this height
 STROLL = (1.5, 4.0)  # m: a free walk ends this far away (the corpus's stroll)
@@ -262,10 +263,12 @@ class Planner:
 
     def _around(self, point: np.ndarray, w: _World, band: tuple[float, float], name: str) -> np.ndarray:
         """A spot ``band`` m from ``point`` (x, y) nearest the character; for APPROACH, one within
-        APPROACH_NEAR first."""
+        APPROACH_NEAR first and APPROACH_FAR last."""
         distance = np.linalg.norm(self._map_xy - np.asarray(point)[:2], axis=1)
         spot = self._spot(w, distance, *APPROACH_NEAR) if band == APPROACH else None
         spot = spot if spot is not None else self._spot(w, distance, *band)
+        if spot is None and band == APPROACH:  # behind a chair at a desk: from a little farther, leaning
+            spot = self._spot(w, distance, *APPROACH_FAR)
         if spot is None:
             raise UserError(self._unreachable(name, f"no free floor {band[0]:.2f}-{band[1]:.2f} m from it"))
         return spot
