@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from collections import Counter
 
 import numpy as np
 from tqdm import tqdm
@@ -181,13 +182,6 @@ def _first_failure(state, plan) -> dict:
     return {"failed_stage": None}
 
 
-def _counts(keys) -> dict:
-    out: dict = {}
-    for k in keys:
-        out[str(k)] = out.get(str(k), 0) + 1
-    return out
-
-
 def sitting(policy, trials: int, seed: int) -> dict:
     rows = []
     per_scene = int(np.ceil(trials / len(EVAL_SCENES)))
@@ -226,7 +220,7 @@ def sitting(policy, trials: int, seed: int) -> dict:
             "success_fraction_anchor": float(np.mean([r.get("success_anchor", False) for r in rows])),
             "median_final_distance_m": float(np.median([r.get("final_distance_target_m", np.inf) for r in rows])),
             "median_final_distance_anchor_m": float(np.median([r.get("final_distance_anchor_m", np.inf) for r in rows])),
-            "failed_stage_counts": _counts(r.get("failed_stage") for r in rows if not r["success"]), "rows": rows}
+            "failed_stage_counts": dict(Counter(str(r.get("failed_stage")) for r in rows if not r["success"])), "rows": rows}
 
 
 def pick_and_place(policy, trials: int, seed: int) -> dict:
@@ -267,7 +261,7 @@ def pick_and_place(policy, trials: int, seed: int) -> dict:
     bar.close()
     return {"trials": len(rows), "success_fraction": float(np.mean([r["success"] for r in rows])),
             "all_stages_fraction": float(np.mean([r.get("stages_ok", False) for r in rows])),
-            "failed_stage_counts": _counts(r.get("failed_stage") for r in rows if not r["success"]), "rows": rows}
+            "failed_stage_counts": dict(Counter(str(r.get("failed_stage")) for r in rows if not r["success"])), "rows": rows}
 
 
 def main(argv=None) -> int:

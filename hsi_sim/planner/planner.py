@@ -261,14 +261,23 @@ class Planner:
         comp = self._component(w.state.pelvis_xy)
         return spot if comp == 0 or self._component(spot) == comp else None
 
-    def _around(self, point: np.ndarray, w: _World, band: tuple[float, float], name: str) -> np.ndarray:
-        """A spot ``band`` m from ``point`` (x, y) nearest the character; for APPROACH, one within
-        APPROACH_NEAR first and APPROACH_FAR last."""
+    def _reach_spot(self, point: np.ndarray, w: _World, far: bool = False) -> np.ndarray | None:
+        """A spot in arm's reach of ``point`` (x, y), nearest the character: APPROACH_NEAR m from
+        it, else APPROACH, else (``far``) APPROACH_FAR; None when there is none."""
         distance = np.linalg.norm(self._map_xy - np.asarray(point)[:2], axis=1)
-        spot = self._spot(w, distance, *APPROACH_NEAR) if band == APPROACH else None
-        spot = spot if spot is not None else self._spot(w, distance, *band)
-        if spot is None and band == APPROACH:  # behind a chair at a desk: from a little farther, leaning
-            spot = self._spot(w, distance, *APPROACH_FAR)
+        for band in (APPROACH_NEAR, APPROACH, APPROACH_FAR)[: 3 if far else 2]:
+            spot = self._spot(w, distance, *band)
+            if spot is not None:
+                return spot
+        return None
+
+    def _around(self, point: np.ndarray, w: _World, band: tuple[float, float], name: str) -> np.ndarray:
+        """A spot ``band`` m from ``point`` (x, y) nearest the character; for APPROACH,
+        :meth:`_reach_spot` (a grasp behind a chair at a desk: from a little farther, leaning)."""
+        if band == APPROACH:
+            spot = self._reach_spot(point, w, far=True)
+        else:
+            spot = self._spot(w, np.linalg.norm(self._map_xy - np.asarray(point)[:2], axis=1), *band)
         if spot is None:
             raise UserError(self._unreachable(name, f"no free floor {band[0]:.2f}-{band[1]:.2f} m from it"))
         return spot
@@ -534,11 +543,9 @@ class Planner:
                                           float(np.linalg.norm(a.pos[:2] - w.state.pelvis_xy))))
 
     def _place_spot(self, place: Anchor, w: _World) -> np.ndarray | None:
-        """APPROACH_NEAR, else APPROACH m from the anchor's centre; for surfaces too big for that,
+        """A reach spot of the anchor's centre (:meth:`_reach_spot`); for surfaces too big for that,
         0.2-0.6 m from its box."""
-        distance = np.linalg.norm(self._map_xy - place.pos[:2], axis=1)
-        spot = self._spot(w, distance, *APPROACH_NEAR)
-        spot = spot if spot is not None else self._spot(w, distance, *APPROACH)
+        spot = self._reach_spot(place.pos, w)
         if spot is None:
             c, s = math.cos(place.facing), math.sin(place.facing)
             d = self._map_xy - place.pos[:2]
@@ -571,9 +578,7 @@ class Planner:
             # arm's reach of it; for surfaces too big for that, a spot by the anchor
             place = self._place_anchor(sup, w)
             target = self._free_place_point(place, name, w)
-            distance = np.linalg.norm(self._map_xy - target[:2], axis=1)
-            spot = self._spot(w, distance, *APPROACH_NEAR)
-            spot = spot if spot is not None else self._spot(w, distance, *APPROACH)
+            spot = self._reach_spot(target, w)
             if spot is None:
                 spot = self._place_spot(place, w)
             if spot is None:

@@ -478,8 +478,9 @@ class RolloutEngine:
     def _over_surface(self, stage: Stage, xy: np.ndarray) -> np.ndarray:
         """(K,) whether points xy (K, 2) lie over the stage's place surface, ``OVER_SURFACE_M`` in
         from its edges (all True without a place anchor)."""
-        anchor = next((a for o in self.scene.index.objects.values() for a in o.anchors
-                       if stage.anchor_site is not None and a.name == stage.anchor_site and a.kind == "place"), None)
+        support = self.scene.index.objects.get(stage.support) if stage.support else None
+        anchor = next((a for a in support.anchors if a.name == stage.anchor_site and a.kind == "place"), None) \
+            if support is not None else None
         if anchor is None:
             return np.ones(len(xy), bool)
         c, s_ = np.cos(anchor.facing), np.sin(anchor.facing)

@@ -64,9 +64,7 @@ def pose_to_matrix(pose: np.ndarray) -> np.ndarray:
 
 
 def matrix_to_pose(m: np.ndarray) -> np.ndarray:
-    from scipy.spatial.transform import Rotation
-    x, y, z, w = Rotation.from_matrix(m[:3, :3]).as_quat()
-    return np.r_[m[:3, 3], w, x, y, z]
+    return np.r_[m[:3, 3], Rotation.from_matrix(m[:3, :3]).as_quat(scalar_first=True)]
 
 
 @dataclass
