@@ -3,3 +3,8 @@
 
 class UserError(Exception):
     """Bad input from the user (shape, file, value). The message names the problem and the fix."""
+
+
+class InputError(UserError, ValueError):
+    """A user's input file that cannot be read as what it claims to be (a BVH clip, ...): a
+    UserError for the CLI, still a ValueError for library callers that catch those."""

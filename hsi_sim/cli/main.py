@@ -1,7 +1,9 @@
 """``hsi-sim``: one entry point, one module per subcommand (a client of the ``hsi_sim`` library).
 
-A user's mistake (bad file, shape, value, no OpenGL, unwritable folder) prints one line
-``hsi-sim: error: ...`` and exits with code 2; set ``HSI_SIM_DEBUG=1`` for the traceback.
+A user's mistake (a :class:`UserError`: bad file, shape, value, unwritable folder; no OpenGL; an
+OS error on a file the user named) prints one line ``hsi-sim: error: ...`` and exits with code 2.
+Anything else is an internal fault, not the user's: its traceback is printed and the exit code is 3.
+Set ``HSI_SIM_DEBUG=1`` to get the traceback of a user error too. Ctrl-C exits with 130.
 """
 
 from __future__ import annotations
@@ -9,12 +11,15 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import traceback
+from pathlib import Path
 
 import hsi_sim  # noqa: F401  (selects the GL backend before mujoco is imported)
 from hsi_sim.errors import UserError
 from hsi_sim.gl import NoGLBackend
 
-USER_ERRORS = (UserError, NoGLBackend, ValueError, OSError)
+USER_ERRORS = (UserError, NoGLBackend)
+INTERNAL_ERROR = 3
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -39,14 +44,28 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("hsi-sim: interrupted", file=sys.stderr)
         return 130
-    except USER_ERRORS as exc:
+    except Exception as exc:  # noqa: BLE001 - sorted into the user's mistakes and our faults
         if os.environ.get("HSI_SIM_DEBUG"):
             raise
-        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        if not (isinstance(exc, USER_ERRORS) or _on_named_file(exc, args)):
+            traceback.print_exc()
+            print(f"hsi-sim: internal error ({type(exc).__name__}): this is a fault in hsi-sim, not in your input; "
+                  "please report it with the command line and the traceback above", file=sys.stderr)
+            return INTERNAL_ERROR
+        msg = str(exc).splitlines()[0] if str(exc).strip() else type(exc).__name__
         if isinstance(exc, OSError) and exc.filename and str(exc.filename) not in msg:
             msg = f"{msg}: {exc.filename}"
         print(f"hsi-sim: error: {msg}", file=sys.stderr)
         return 2
+
+
+def _on_named_file(exc: BaseException, args: argparse.Namespace) -> bool:
+    """An OS error (missing, unreadable, unwritable) on a path the user gave, or inside one."""
+    if not isinstance(exc, OSError) or not exc.filename:
+        return False
+    failed = Path(os.fspath(exc.filename)).absolute()
+    named = [Path(v).absolute() for v in vars(args).values() if isinstance(v, (str, Path)) and str(v)]
+    return any(failed == p or p in failed.parents for p in named)
 
 
 if __name__ == "__main__":

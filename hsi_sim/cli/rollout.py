@@ -2,7 +2,8 @@
 stages, the generator writes the motion window by window, the scheduler ends the stages, and
 grasped objects are welded to the hand and released to physics. Writes OUT/episode.npz and
 OUT/episode.json (with the checks report); --video adds OUT/episode.mp4. Ctrl-C saves what was
-generated so far."""
+generated so far, marked "interrupted". Exit codes: 0 the episode succeeded, 1 it ran but failed
+(the reason is printed), 2 bad input (nothing written), 130 interrupted."""
 
 from __future__ import annotations
 
@@ -27,6 +28,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--video", action="store_true", help="also render OUT/episode.mp4")
     p.add_argument("--no-checks", action="store_true", help="skip the physical checks report")
     p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--overwrite", action="store_true", help="replace the episode already in OUT")
 
 
 def stage_printer(stream=None):
@@ -39,7 +41,7 @@ def stage_printer(stream=None):
 
 def summary(ep, out: Path) -> str:
     m, t = ep.meta, ep.meta["timings"]
-    lines = [f"episode   {m['scene']}: {len(m['stages'])} stages, success {m['success']}, "
+    lines = [f"episode   {m['scene']}: {len(m['stages'])} stages, success {m.get('success')}, "
              f"{t['seconds_of_motion']} s of motion in {t['generate_s']:.1f} s ({t['frames_per_s']:.0f} frames/s)"]
     c = m.get("checks")
     if c:
@@ -52,23 +54,44 @@ def summary(ep, out: Path) -> str:
     return "\n".join(lines)
 
 
-def run(args: argparse.Namespace) -> int:
-    import numpy as np
+def failure(meta: dict) -> str:
+    """Why an episode that ran did not succeed (one line)."""
+    for k, s in enumerate(meta.get("stages", [])):
+        if not s.get("success"):
+            return f"stage {k + 1} {s.get('kind')} {s.get('text')!r}: {s.get('reason') or 'failed'}"
+    return "not every planned stage ran"
 
+
+def episode_outcome(run_it, out: Path, video: bool) -> int:
+    """Run ``run_it() -> Episode`` and report it: the summary and exit 0 on success, the reason
+    and exit 1 on failure, what is on disk and exit 130 on Ctrl-C."""
+    from hsi_sim.rollout.session import Interrupted
+
+    try:
+        ep = run_it()
+    except Interrupted as e:
+        if e.saved is None:
+            print(f"hsi-sim: interrupted during {e.phase}; nothing was written", file=sys.stderr)
+        else:
+            print(f"hsi-sim: interrupted during {e.phase}; the partial episode is saved in {e.saved} "
+                  '(episode.json says "interrupted": true)', file=sys.stderr)
+        return 130
+    print(summary(ep, out))
+    if video:
+        print(f"video     {out / 'episode.mp4'}")
+    if not ep.meta.get("success"):
+        print(f"hsi-sim: the episode failed: {failure(ep.meta)}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def run(args: argparse.Namespace) -> int:
+    from hsi_sim.rollout.engine import RolloutSettings
     from hsi_sim.rollout.session import Instruction, run_episode
 
-    from hsi_sim.rollout.engine import RolloutSettings
-
-    goal = np.asarray(args.goal) if args.goal else None
     settings = RolloutSettings(seed=args.seed, **({} if args.speed is None else {"speed_m": args.speed}))
-    try:
-        ep = run_episode(args.scene, [Instruction(args.instruction, goal)], args.out, args.policy,
-                         tuple(args.start) if args.start else None, args.seed, args.steps, args.video,
-                         settings=settings, on_stage=stage_printer(), checks=not args.no_checks)
-    except KeyboardInterrupt:
-        print(f"hsi-sim: interrupted; what was generated is saved in {args.out}", file=sys.stderr)
-        return 130
-    print(summary(ep, args.out))
-    if args.video:
-        print(f"video     {args.out / 'episode.mp4'}")
-    return 0
+    return episode_outcome(
+        lambda: run_episode(args.scene, [Instruction(args.instruction, args.goal)], args.out, args.policy,
+                            args.start, args.seed, args.steps, args.video, settings=settings,
+                            on_stage=stage_printer(), checks=not args.no_checks, overwrite=args.overwrite),
+        args.out, args.video)

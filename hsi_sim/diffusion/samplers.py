@@ -112,5 +112,5 @@ def make_sampler(name: str, schedule: NoiseSchedule, steps: int | None = None, g
     if name == "ddpm":
         return DDPMSampler(schedule, guide_steps)
     if name == "ddim":
-        return DDIMSampler(schedule, steps or schedule.steps, guide_steps=guide_steps)
+        return DDIMSampler(schedule, schedule.steps if steps is None else steps, guide_steps=guide_steps)
     raise ValueError(f"unknown sampler {name!r}; samplers: ddpm, ddim")

@@ -13,7 +13,9 @@
 ``episode.json``: ``scene``, ``instructions``, ``seed``, ``policy``, ``stages`` (kind, motion type,
 text, target, goals, start / end frame, success, reason, grasp / release frame), ``success``,
 ``timings`` (seconds per part and output frames per second), ``checks`` (``hsi-sim check``'s report)
-and ``interrupted``."""
+and ``interrupted`` (a Ctrl-C stopped the run; then ``interrupted_during``: generation, finish, saving or
+video, and ``success`` is false unless only the video was cut) and, with a video, ``video`` (file,
+frames, complete). Files are written with the mode a plain ``open()`` gives (umask), not 0600."""
 
 from __future__ import annotations
 
@@ -48,11 +50,19 @@ class Episode:
         return len(self.joints)
 
 
+def file_mode() -> int:
+    """The mode a plain ``open()`` would give a new file (0666 less the umask), not mkstemp's 0600."""
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
 def _atomic(path: Path, write) -> None:
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=f".partial{path.suffix}")
     os.close(fd)
     try:
         write(tmp)
+        os.chmod(tmp, file_mode())
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
@@ -74,10 +84,16 @@ def save_episode(folder: str | os.PathLike, ep: Episode) -> tuple[Path, Path]:
     for k in ("frame", "depth", "body", "other"):
         if f"contact_{k}" in ep.contacts:
             arrays[f"contact_{k}"] = ep.contacts[f"contact_{k}"]
-    npz, js = folder / NPZ, folder / JSON
+    npz = folder / NPZ
     _atomic(npz, lambda tmp: np.savez_compressed(tmp, **arrays))
-    _atomic(js, lambda tmp: Path(tmp).write_text(json.dumps(ep.meta, indent=1)))
-    return npz, js
+    return npz, save_meta(folder, ep.meta)
+
+
+def save_meta(folder: str | os.PathLike, meta: dict) -> Path:
+    """Rewrite ``episode.json`` alone (atomically), e.g. once the video is done."""
+    js = Path(folder) / JSON
+    _atomic(js, lambda tmp: Path(tmp).write_text(json.dumps(meta, indent=1)))
+    return js
 
 
 def load_episode(folder: str | os.PathLike) -> Episode:

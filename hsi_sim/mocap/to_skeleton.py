@@ -45,6 +45,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hsi_sim.errors import InputError
 from hsi_sim.mocap.bvh import BvhMotion, read_bvh, resample
 from hsi_sim.paths import mocap_root  # noqa: F401  (re-exported: where the clips are)
 from hsi_sim.skeleton import (
@@ -195,8 +196,7 @@ def bvh_to_joints(motion: BvhMotion, fps: float = 30.0) -> np.ndarray:
 
 def load_clip(path: str | Path, fps: float = 30.0) -> np.ndarray:
     """Read a BVH file and return its 28 joints (N, 28, 3) in metres, z up, at ``fps``."""
-    motion = read_bvh(path)
     try:
-        return bvh_to_joints(motion, fps)
-    except ValueError as err:
-        raise ValueError(f"{path}: {err}") from None
+        return bvh_to_joints(read_bvh(path), fps)
+    except ValueError as err:  # the reader's and the converter's faults name the file: the user's input
+        raise InputError(str(err) if str(path) in str(err) else f"{path}: {err}") from None

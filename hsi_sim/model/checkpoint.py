@@ -87,6 +87,9 @@ def read_meta(folder: str | os.PathLike, kind: str) -> dict:
         meta["stats"] = {k: np.asarray(meta["stats"][k], np.float64).reshape(28, 3) for k in ("mean", "std")}
     except (KeyError, TypeError, ValueError) as e:
         raise UserError(f"{path}: config or stats are malformed ({e})") from None
+    if not all(np.isfinite(v).all() for v in meta["stats"].values()) or not (meta["stats"]["std"] > 0).all():
+        raise UserError(f"{path}: the motion stats (mean, std) hold NaN, infinite or non-positive values; "
+                        "the checkpoint is damaged: retrain it or copy it again")
     return meta
 
 
@@ -100,6 +103,9 @@ def load_weights(module: torch.nn.Module, path: Path) -> None:
     for k, v in tensors.items():
         if v.shape != own[k].shape:
             raise UserError(f"{path}: tensor {k} has shape {tuple(v.shape)}, the config expects {tuple(own[k].shape)}")
+        if v.is_floating_point() and not bool(torch.isfinite(v).all()):
+            raise UserError(f"{path}: tensor {k} holds {int((~torch.isfinite(v)).sum())} NaN or infinite weights; "
+                            "the checkpoint is damaged: retrain it or copy it again")
     module.load_state_dict(tensors)
 
 

@@ -14,6 +14,7 @@ import torch
 
 from hsi_sim.diffusion.samplers import Guide, make_sampler
 from hsi_sim.diffusion.schedule import NoiseSchedule
+from hsi_sim.errors import UserError
 from hsi_sim.model.checkpoint import load_network
 from hsi_sim.model.config import GeneratorConfig
 from hsi_sim.model.denoiser import MotionDenoiser
@@ -30,7 +31,11 @@ class MotionGenerator:
         self.std = torch.as_tensor(np.asarray(stats["std"]), dtype=torch.float32)
         self.schedule = NoiseSchedule(cfg.diffusion_steps)
         name = sampler or cfg.sampler
-        self.sampler = make_sampler(name, self.schedule, steps or cfg.sampler_steps, guide_steps)
+        steps = cfg.sampler_steps if steps is None else steps  # 0 is a value to refuse, not "the default"
+        if not 1 <= steps <= cfg.diffusion_steps:
+            raise UserError(f"the denoising steps must be 1..{cfg.diffusion_steps} for this policy, got {steps}; "
+                            f"leave --steps out for its {cfg.sampler_steps}")
+        self.sampler = make_sampler(name, self.schedule, steps, guide_steps)
         self.guidance = float(guidance)
 
     @classmethod

@@ -73,4 +73,6 @@ def load_policy(name_or_path: str | os.PathLike | None = None, sampler: str | No
         pose = np.asarray(json.loads(pose_file.read_text())["joints"], np.float64).reshape(28, 3)
     except (OSError, KeyError, ValueError) as e:
         raise UserError(f"{pose_file} is missing or damaged ({e}); retrain or copy the policy folder again") from None
+    if not np.isfinite(pose).all():
+        raise UserError(f"{pose_file} holds NaN or infinite joint positions; retrain or copy the policy folder again")
     return Policy(folder, generator, scheduler, stats, text_encoder(generator.cfg.text_encoder), pose)
