@@ -41,11 +41,13 @@ def test_rollout_cli_end_to_end(policy, tmp_path, capsys):
     out = tmp_path / "ep"
     code = main(["rollout", "--scene", "living_room_01", "--instruction", "wave your right hand", "--policy",
                  str(policy), "--seed", "3", "--speed", "0.5", "--out", str(out)])
-    assert code == 0, capsys.readouterr().err
-    text = capsys.readouterr().out
+    captured = capsys.readouterr()
+    text = captured.out
     assert "episode   living_room_01" in text and "checks" in text
     ep = load_episode(out)
     meta = ep.meta
+    assert code == (0 if meta["success"] else 1), captured.err  # 1: ran but failed, the reason printed
+    assert meta["success"] or "hsi-sim: the episode failed: stage" in captured.err
     assert meta["instructions"] == ["wave your right hand"] and meta["seed"] == 3 and meta["policy"] == str(policy)
     assert meta["speed_m"] == 0.5
     planned = meta["plans"][0]["stages"]
@@ -63,8 +65,9 @@ def test_run_yaml_several_instructions(policy, tmp_path, capsys):
     spec.write_text("scene: living_room_01\nseed: 0\nstart: [-0.02, 0.0, 0]\nsteps:\n  - wave your right hand\n"
                     "  - bow\n")
     out = tmp_path / "run"
-    assert main(["run", str(spec), "--policy", str(policy), "--out", str(out), "--no-checks"]) == 0
+    code = main(["run", str(spec), "--policy", str(policy), "--out", str(out), "--no-checks"])
     meta = json.loads((out / "episode.json").read_text())
+    assert code == (0 if meta["success"] else 1)
     assert [p["instruction"] for p in meta["plans"]] in (["wave your right hand", "bow"], ["wave your right hand"])
     assert "checks" not in meta
     bad = tmp_path / "bad.yaml"

@@ -15,6 +15,8 @@ ROOM_TYPES = ("bedroom", "living_room", "office", "kitchen", "dining_room", "sho
 #: geom groups: static scenery and furniture, dynamic objects (the humanoid uses 2)
 STATIC_GROUP = 0
 DYNAMIC_GROUP = 1
+#: site group of anchor sites: hidden in renders (MuJoCo shows site groups 0-2 by default)
+ANCHOR_GROUP = 3
 HUMANOID_PREFIX = "humanoid/"
 
 #: weld stiffness (solref: time constant s, damping ratio) for grasped objects

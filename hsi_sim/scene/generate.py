@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from pathlib import Path
 from typing import Callable
 
@@ -329,10 +330,14 @@ def generate_scenes(count: int, seed: int, out_dir: str | Path, split: str = "tr
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     manifest = []
-    for index in tqdm(range(count), desc="scenes", unit="scene", disable=not progress):
-        b = generate_scene(seed, index)
-        path = f"{b.name}.xml"
-        b.save(out / path)
-        manifest.append(manifest_entry(b, split, path))
-    (out / "manifest.json").write_text(json.dumps(manifest, indent=1) + "\n")
+    try:
+        for index in tqdm(range(count), desc="scenes", unit="scene", disable=not progress):
+            b = generate_scene(seed, index)
+            path = f"{b.name}.xml"
+            os.replace(b.save(out / f".{path}.partial"), out / path)  # never a half-written scene
+            manifest.append(manifest_entry(b, split, path))
+    finally:  # also on Ctrl-C: the manifest lists exactly the scenes written so far
+        tmp = out / ".manifest.partial.json"
+        tmp.write_text(json.dumps(manifest, indent=1) + "\n")
+        os.replace(tmp, out / "manifest.json")
     return manifest

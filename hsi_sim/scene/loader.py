@@ -245,8 +245,10 @@ def _geom_aabb(model: mujoco.MjModel, data: mujoco.MjData, geoms) -> tuple[np.nd
     return lo, hi
 
 
-def build_index(model: mujoco.MjModel, data: mujoco.MjData, prefix: str = fmt.HUMANOID_PREFIX) -> SemanticIndex:
-    """Semantic index of a compiled scene (humanoid bodies, named with ``prefix``, excluded)."""
+def build_index(model: mujoco.MjModel, data: mujoco.MjData, prefix: str = fmt.HUMANOID_PREFIX,
+                strict: bool = True) -> SemanticIndex:
+    """Semantic index of a compiled scene (humanoid bodies, named with ``prefix``, excluded).
+    ``strict``: an anchor outside the bounds is an error (else ``hsi-sim scenes check`` reports it)."""
     texts = _texts(model)
     objects: dict[str, SceneObject] = {}
     static_bodies = {0}
@@ -278,11 +280,48 @@ def build_index(model: mujoco.MjModel, data: mujoco.MjData, prefix: str = fmt.HU
     for o in objects.values():
         categories.setdefault(o.category, []).append(o.name)
     index = SemanticIndex(texts.get(fmt.ROOM_TYPE_TEXT, "unknown"), _bounds(model, data, static_bodies), objects, categories)
-    for a in index.anchors:
-        if not index.inside(a.pos[:2]):
-            raise UserError(f"anchor {a.name} at ({a.pos[0]:.2f}, {a.pos[1]:.2f}) lies outside the room bounds "
-                            f"{np.round(index.bounds, 2).tolist()}; move it or fix {fmt.BOUNDS_NUMERIC}")
+    problems = anchors_outside(index)
+    if strict and problems:
+        raise UserError(problems[0])
     return index
+
+
+def anchors_outside(index: SemanticIndex) -> list[str]:
+    """One message per anchor outside the room bounds."""
+    return [f"anchor {a.name} at ({a.pos[0]:.2f}, {a.pos[1]:.2f}) lies outside the room bounds "
+            f"{np.round(index.bounds, 2).tolist()}; move it or fix {fmt.BOUNDS_NUMERIC}"
+            for a in index.anchors if not index.inside(a.pos[:2])]
+
+
+def floor_problem(model: mujoco.MjModel, data: mujoco.MjData, bounds: np.ndarray, name: str) -> str | None:
+    """The message for a scene without a floor under most of its bounds, else None."""
+    missing = float(floor_gaps(model, data, bounds).mean())
+    if missing <= FLOOR_GAP_MAX:
+        return None
+    return (f"scene {name} has no floor under {100 * missing:.0f} % of its bounds {np.round(bounds, 2).tolist()}: "
+            'nothing static at z = 0 to stand on; add <geom type="plane" size="0 0 0.05"/> to <worldbody> '
+            "(the floor is z = 0)")
+
+
+FLOOR_GAP_MAX = 0.2  # a scene may have holes (a stair well), not lack most of its floor
+FLOOR_TOLERANCE_M = 0.05
+
+
+def floor_gaps(model: mujoco.MjModel, data: mujoco.MjData, bounds: np.ndarray, n: int = 7) -> np.ndarray:
+    """(n, n) bool over a grid of points inside ``bounds``: True where no static geom has a surface
+    within FLOOR_TOLERANCE_M of z = 0 (a vertical ray down from just above the floor)."""
+    x0, y0, x1, y1 = bounds
+    xs, ys = (np.linspace(a + (b - a) / (2 * n), b - (b - a) / (2 * n), n) for a, b in ((x0, x1), (y0, y1)))
+    group = np.zeros(6, np.uint8)
+    group[fmt.STATIC_GROUP] = 1
+    geom = np.zeros(1, np.int32)
+    out = np.ones((n, n), bool)
+    for i, x in enumerate(xs):
+        for j, y in enumerate(ys):
+            d = mujoco.mj_ray(model, data, np.array([x, y, FLOOR_TOLERANCE_M / 2]), np.array([0.0, 0.0, -1.0]),
+                              group, 1, -1, geom)
+            out[i, j] = not (0 <= d <= 1.5 * FLOOR_TOLERANCE_M)
+    return out
 
 
 def _root_body(model: mujoco.MjModel, b: int) -> int:
@@ -312,6 +351,9 @@ def _assign_groups(spec: mujoco.MjSpec) -> None:
     for body in spec.worldbody.bodies:
         free = any(j.type == mujoco.mjtJoint.mjJNT_FREE for j in body.joints)
         walk(body, free)
+    for site in spec.sites:  # anchors are annotations, not scenery: never drawn in a video
+        if fmt.parse_anchor(site.name) is not None:
+            site.group = fmt.ANCHOR_GROUP
 
 
 def compose(spec: mujoco.MjSpec, shape: BodyShape | None = None) -> tuple[mujoco.MjSpec, list[tuple[str, str]]]:
@@ -331,8 +373,10 @@ def compose(spec: mujoco.MjSpec, shape: BodyShape | None = None) -> tuple[mujoco
     return spec, pairs
 
 
-def load_scene(scene: str | os.PathLike | mujoco.MjSpec, shape: BodyShape | None = None, name: str | None = None) -> Scene:
-    """Load a library scene by name, an MJCF path or an MjSpec, with the humanoid attached."""
+def load_scene(scene: str | os.PathLike | mujoco.MjSpec, shape: BodyShape | None = None, name: str | None = None,
+               strict: bool = True) -> Scene:
+    """Load a library scene by name, an MJCF path or an MjSpec, with the humanoid attached.
+    ``strict`` False loads a scene without a floor or with anchors outside its bounds (to report them)."""
     if isinstance(scene, mujoco.MjSpec):
         spec, path = mujoco.MjSpec.from_string(scene.to_xml()), None  # the caller's spec stays as it was
         name = name or spec.modelname or "scene"
@@ -350,6 +394,9 @@ def load_scene(scene: str | os.PathLike | mujoco.MjSpec, shape: BodyShape | None
     idx = scene_qpos_index(model, humanoid, fmt.HUMANOID_PREFIX)
     data.qpos[idx] = humanoid.rest_qpos()
     mujoco.mj_forward(model, data)
-    index = build_index(model, data)
+    index = build_index(model, data, strict=strict)
+    problem = floor_problem(model, data, index.bounds, name) if strict else None
+    if problem:
+        raise UserError(problem)
     welds = {(h, o): model.equality(fmt.weld_name(h, o)).id for h, o in pairs}
     return Scene(name, path, spec, model, humanoid, index, idx, welds)
