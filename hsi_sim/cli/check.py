@@ -8,6 +8,8 @@ import argparse
 import json
 from pathlib import Path
 
+from hsi_sim.errors import UserError
+
 NAME = "check"
 HELP = "physical-plausibility report of a trajectory (.npz)"
 
@@ -52,9 +54,30 @@ def summary(report: dict) -> list[str]:
     return lines
 
 
+ZIP_MAGIC = b"PK\x03\x04"  # an .npz is a zip archive (an empty one: PK\x05\x06)
+
+
+def check_is_npz(path: Path) -> None:
+    """A UserError unless ``path`` is a file that starts like an .npz (numpy would try to unpickle
+    anything else, and say so)."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(4)
+    except FileNotFoundError:
+        raise UserError(f"trajectory file {path} not found") from None
+    except IsADirectoryError:
+        raise UserError(f"{path} is a folder; give a trajectory .npz (an episode folder holds episode.npz)") from None
+    except OSError as e:
+        raise UserError(f"cannot read {path} ({e.strerror})") from None
+    if head not in (ZIP_MAGIC, b"PK\x05\x06"):
+        raise UserError(f"{path} is not an .npz file (it does not start like a zip archive); give a trajectory .npz "
+                        "written by numpy.savez or hsi_sim.checks.trajectory.save_trajectory")
+
+
 def run(args: argparse.Namespace) -> int:
     from hsi_sim.checks.trajectory import run_checks
 
+    check_is_npz(args.file)
     report = run_checks(args.file)
     if args.json:
         print(json.dumps(report))
