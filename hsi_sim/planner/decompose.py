@@ -240,8 +240,21 @@ def parse_ref(phrase: str) -> Ref:
     return Ref(p)
 
 
+#: "go", "come and" ... in front of any verb ("go lie down on the bed"): tried when the clause matches nothing
+_GO_ALONE = re.compile(r"(?:go|come)(?: over| back| on)?")
+_GO = re.compile(r"^(?:go|come|walk|head|run|hurry)(?: over| back| on)?(?: and| to)? (?=\S)")
+
+
 def match_clause(clause: str) -> Step | None:
     """The most specific pattern that matches ``clause`` in full, as a step (None if none does)."""
+    step = _match(clause)
+    if step is None and _GO.match(clause):
+        step = _match(_GO.sub("", clause, count=1))
+        step = None if step is None else Step(step.verb, step.obj, step.dest, clause)
+    return step
+
+
+def _match(clause: str) -> Step | None:
     best, best_score = None, -1
     for verb, rx, _ in _TABLE:
         m = rx.fullmatch(clause)
@@ -271,8 +284,8 @@ def split_clauses(instruction: str) -> list[str]:
         cur = _POLITE.sub("", pieces[i].strip()).strip()
         if i + 1 < len(pieces):
             joined = f"{cur} and {_POLITE.sub('', pieces[i + 1].strip()).strip()}"
-            if _compound(joined):
-                cur, i = joined, i + 1
+            if _compound(joined) or (_GO_ALONE.fullmatch(cur) and match_clause(joined) is not None):
+                cur, i = joined, i + 1  # "go and lie on the bed" is one step, not a stroll and then lying
         cur = re.sub(r" please$", "", cur).strip(" .!?")
         if cur:
             out.append(cur)

@@ -67,6 +67,8 @@ CLEARLY_LEFT = 0.25  # m to the left of the heading before the left hand reaches
 COMFORT_Z = 0.8  # m: of several place anchors the one nearest this height
 STROLL = (1.5, 4.0)  # m: a free walk ends this far away (the corpus's stroll)
 GOAL_VERBS = ("walk", "walk_free", "pick_up", "put_down", "carry", "touch")
+HAND_Z = (0.0, 2.0)  # m: the heights an explicit hand goal may have (the floor to an outstretched arm)
+HAND_BURIED_M = 0.02  # a hand goal deeper than this inside static geometry is refused
 #: forms preferred over the first one, where that one is shared with another motion
 PREFERRED = {"stand_up": "stand up from the {obj}", "get_up": "get out of the {obj}"}
 
@@ -160,6 +162,8 @@ class Planner:
                 raise UserError(f"the goal {g.tolist()} applies to walking, picking up, touching or putting down; "
                                 f"{instruction!r} has none of these")
             goal_at = hits[-1]
+            if g.shape == (3,) and steps[goal_at].verb not in ("walk", "walk_free"):
+                self._check_hand_goal(g)
         st = copy.deepcopy(state)
         st.pelvis_xy = np.asarray(st.pelvis_xy, np.float64).reshape(2)
         world = _World(st, {k: v.copy() for k, v in self.object_pose.items()})
@@ -372,9 +376,14 @@ class Planner:
 
     def _walk(self, step: Step, w: _World, goal: np.ndarray | None) -> list[Stage]:
         stages = self._stand(w)
+        if goal is not None:  # the goal says where to go: the phrase need not name an object of the scene
+            try:
+                name = self._ground(step.obj, w, None, "walk to") if step.obj is not None else None
+                category = self._cat(name)
+            except UserError:
+                name, category = None, step.obj.words  # "walk to the window": the text keeps the user's word
+            return stages + self._walk_stage(w, self._goal_xy(goal), name, category)
         name = self._ground(step.obj, w, None, "walk to") if step.obj is not None else None
-        if goal is not None:
-            return stages + self._walk_stage(w, self._goal_xy(goal), name, self._cat(name))
         return stages + self._walk_stage(w, self._destination(name, w), name, self._cat(name))
 
     def _walk_free(self, w: _World, goal: np.ndarray | None) -> list[Stage]:
@@ -392,6 +401,23 @@ class Planner:
             idx = np.flatnonzero(ok)
             spot = self._map_xy[idx[int(np.argmin(np.linalg.norm(self._map_xy[idx] - ahead, axis=1)))]].copy()
         return stages + self._walk_stage(w, spot, None, None)
+
+    def _check_hand_goal(self, goal: np.ndarray) -> None:
+        """An explicit hand goal (x, y, z): inside the room, within the hands' height range and not
+        buried in furniture (UserError otherwise)."""
+        if not self.scene.index.inside(goal[:2]):
+            raise UserError(f"the hand goal {np.round(goal, 2).tolist()} is outside the room {self.scene.name} "
+                            f"(bounds {np.round(self.scene.index.bounds, 2).tolist()}); choose a point inside it")
+        if not HAND_Z[0] <= goal[2] <= HAND_Z[1]:
+            raise UserError(f"the hand goal {np.round(goal, 2).tolist()} is {goal[2]:.2f} m above the floor; the "
+                            f"character's hands reach {HAND_Z[0]:g}-{HAND_Z[1]:g} m: choose a height in that range")
+        depth = -float(self.scene.grid().signed_distance(goal[None])[0])
+        if depth > HAND_BURIED_M:
+            inside = [o.name for o in self.scene.index.objects.values() if not o.dynamic
+                      and np.all(goal >= o.aabb[0]) and np.all(goal <= o.aabb[1])]
+            what = f" ({inside[0]})" if inside else ""
+            raise UserError(f"the hand goal {np.round(goal, 2).tolist()} is {depth:.2f} m inside furniture{what}; "
+                            "choose a point on or above its surface")
 
     def _goal_xy(self, goal: np.ndarray) -> np.ndarray:
         """An explicit pelvis goal: inside the room and on the walkable floor (UserError otherwise)."""

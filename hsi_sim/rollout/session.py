@@ -43,6 +43,7 @@ from hsi_sim.scene import Scene, load_scene
 
 VIDEO = "episode.mp4"
 MAX_SEED = 2 ** 63 - 1
+MAX_INSTRUCTION_CHARS = 1000  # the text encoder reads 256 tokens; a longer instruction is a paste gone wrong
 
 
 @dataclass
@@ -108,6 +109,9 @@ def _inputs(instructions: list[Instruction], start, seed, steps) -> tuple:
     for k, ins in enumerate(instructions):
         if not isinstance(ins.text, str) or not ins.text.strip():
             raise UserError(f"instruction {k + 1} is empty; say what to do, e.g. 'walk to the sofa'")
+        if len(ins.text) > MAX_INSTRUCTION_CHARS:
+            raise UserError(f"instruction {k + 1} has {len(ins.text)} characters, more than {MAX_INSTRUCTION_CHARS}; "
+                            "say it in fewer words or split it into steps (`hsi-sim run`)")
         ins.goal = validate.goal(ins.goal, "the goal" if len(instructions) == 1 else f"the goal of step {k + 1}")
     seed = validate.integer(seed, "the seed", 0, MAX_SEED, "e.g. --seed 0")
     if steps is not None:
