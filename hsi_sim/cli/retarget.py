@@ -1,5 +1,10 @@
 """Fit the humanoid to joint positions (a .npy of shape (N, 28, 3), metres, z up, 30 fps) or to
-a BVH clip, and save qpos, fitted joints, per-joint errors and the fitted rest shape as .npz."""
+a BVH clip, and save qpos, fitted joints, per-joint errors and the fitted rest shape as .npz.
+
+A SMPL-X-style .npz (`hsi-sim export --format smplx`, AMASS key names trans / root_orient /
+pose_body, see hsi_sim.export.smplx) is imported instead of fitted: its rotations drive the
+humanoid of its ``rest`` shape (the default one without it) directly, resampled to 30 fps; the
+error is then the distance to the file's ``joints`` (none without them)."""
 
 from __future__ import annotations
 
@@ -13,11 +18,11 @@ import numpy as np
 from hsi_sim.errors import UserError
 
 NAME = "retarget"
-HELP = "joints (.npy N x 28 x 3) or a BVH clip -> humanoid qpos (.npz)"
+HELP = "joints (.npy N x 28 x 3), a BVH clip or a SMPL-X-style .npz -> humanoid qpos (.npz)"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("input", type=Path, help="joints .npy (N, 28, 3) or .bvh clip")
+    p.add_argument("input", type=Path, help="joints .npy (N, 28, 3), .bvh clip or SMPL-X-style .npz")
     p.add_argument("--out", type=Path, required=True, help="output .npz")
     p.add_argument("--no-scale-fit", action="store_true", help="keep the default 1.70 m humanoid")
     p.add_argument("--video", action="store_true", help="also render <out>.mp4 in a simple room")
@@ -28,13 +33,13 @@ def load_joints(path: Path) -> np.ndarray:
     from hsi_sim import skeleton as sk
 
     if not path.is_file():
-        raise UserError(f"input {path} not found; give a .npy (N, 28, 3) or a .bvh file")
+        raise UserError(f"input {path} not found; give a .npy (N, 28, 3), a .bvh or a SMPL-X-style .npz file")
     if path.suffix.lower() == ".bvh":
         from hsi_sim.mocap import load_clip
 
         return load_clip(path)
     if path.suffix.lower() != ".npy":
-        raise UserError(f"input {path} must be .npy (N, 28, 3) or .bvh")
+        raise UserError(f"input {path} must be .npy (N, 28, 3), .bvh or a SMPL-X-style .npz")
     try:
         arr = np.load(path, allow_pickle=False)
     except ValueError as exc:
@@ -45,14 +50,38 @@ def load_joints(path: Path) -> np.ndarray:
         raise UserError(str(exc)) from exc
 
 
+def import_smplx(path: Path):
+    """A SMPL-X-style .npz as a RetargetResult at 30 fps (no fitting) and its target joints (the
+    file's ``joints``, else the imported ones)."""
+    from hsi_sim.export.smplx import from_smplx, load_smplx, resample_pose, unit_joints
+    from hsi_sim.humanoid.model import Humanoid
+    from hsi_sim.humanoid.retarget import RetargetResult
+    from hsi_sim.humanoid.shape import BodyShape
+    from hsi_sim.mocap.bvh import resample
+
+    data = load_smplx(path)
+    root, local, fps = from_smplx(data)
+    root, local = resample_pose(root, local, fps, 30.0)
+    humanoid = Humanoid(BodyShape(data["rest"]) if "rest" in data else BodyShape.default())
+    qpos = humanoid.pose_to_qpos(root, local)
+    joints = humanoid.joints_from_qpos(qpos)
+    given = unit_joints(data)
+    targets = joints if given is None else resample(given, fps, 30.0)[: len(joints)]
+    return RetargetResult(qpos, joints, np.linalg.norm(joints - targets, axis=-1), humanoid), targets
+
+
 def run(args: argparse.Namespace) -> int:
     from hsi_sim.humanoid.retarget import retarget
 
-    joints = load_joints(args.input)
     out: Path = args.out if args.out.suffix == ".npz" else args.out.with_suffix(".npz")
+    if args.input.suffix.lower() == ".npz" and args.input.is_file():
+        fit, joints = import_smplx(args.input)
+    else:
+        joints = load_joints(args.input)
     if not out.parent.exists() or not os.access(out.parent, os.W_OK):
         raise UserError(f"cannot write {out}: folder {out.parent} is missing or not writable")
-    fit = retarget(joints, fit_scale=not args.no_scale_fit)
+    if args.input.suffix.lower() != ".npz":
+        fit = retarget(joints, fit_scale=not args.no_scale_fit)
     tmp = out.with_name(f".{out.stem}.partial.npz")
     np.savez_compressed(tmp, qpos=fit.qpos, joints=fit.joints, targets=joints, error=fit.error,
                         rest=fit.humanoid.shape.rest, fps=np.float64(30.0))
