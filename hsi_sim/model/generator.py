@@ -38,10 +38,14 @@ class MotionGenerator:
         self.sampler = make_sampler(name, self.schedule, steps, guide_steps)
         self.guidance = float(guidance)
 
+    source: str = "this generator"  # what to name when its output is unusable
+
     @classmethod
     def load(cls, folder: str | os.PathLike, **kwargs) -> "MotionGenerator":
         network, meta = load_network(folder, "generator", MotionDenoiser)
-        return cls(network, meta["stats"], **kwargs)
+        gen = cls(network, meta["stats"], **kwargs)
+        gen.source = f"the generator in {folder}"
+        return gen
 
     def normalize(self, motion: torch.Tensor) -> torch.Tensor:
         return (motion - self.mean) / self.std
@@ -71,4 +75,8 @@ class MotionGenerator:
             return x0
 
         x0 = self.sampler.sample(denoise, (b, cfg.frames, cfg.joints * 3), hist, generator, guide)
-        return self.denormalize(x0.reshape(b, cfg.frames, cfg.joints, 3)).numpy()
+        out = self.denormalize(x0.reshape(b, cfg.frames, cfg.joints, 3)).numpy()
+        if not np.isfinite(out).all():  # finite but wild weights (a damaged file) overflow here
+            raise UserError(f"{self.source} produced NaN or infinite motion: its weights are damaged or diverged; "
+                            "retrain it or copy it again")
+        return out
