@@ -145,7 +145,7 @@ def _validator() -> list[str]:
     npm, node = shutil.which("npm"), shutil.which("node")
     if not npm or not node:
         pytest.skip("npm / node not found: install Node.js to run the Khronos glTF validator (gltf-validator)")
-    folder = paths.cache_dir() / "gltf-validator"
+    folder = (paths.cache_dir() / "gltf-validator").resolve()
     module = folder / "node_modules" / "gltf-validator"
     if not (module / "package.json").is_file():
         folder.mkdir(parents=True, exist_ok=True)

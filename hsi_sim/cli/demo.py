@@ -1,7 +1,8 @@
 """The main job: a scripted episode rolled out by the trained default policy, with its video,
 key frames and physical checks. Reads examples/demo.yaml (scene + instructions) unless --episode
 names another file; writes OUT/demo.mp4, OUT/demo.png (the last frame of each stage),
-OUT/report.json (the checks report of `hsi-sim check`) and OUT/episode.npz / episode.json."""
+OUT/report.json (the checks report of `hsi-sim check`), OUT/episode.npz / episode.json, and the
+exports OUT/demo.glb (animated room, glTF) and OUT/demo.bvh (+ demo.objects.csv; cm, z up)."""
 
 from __future__ import annotations
 
@@ -31,6 +32,7 @@ def run(args: argparse.Namespace) -> int:
 
     from hsi_sim.cli.rollout import stage_printer, summary
     from hsi_sim.cli.run import read_episode_file
+    from hsi_sim.export import export_motion, played_motion
     from hsi_sim.render.video import FollowCamera, TrajectoryRenderer, caption, write_png
     from hsi_sim.rollout.session import render_episode, run_episode
     from hsi_sim.scene import load_scene
@@ -45,6 +47,7 @@ def run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print(f"hsi-sim: interrupted; what was generated is saved in {out}", file=sys.stderr)
         return 130
+    exported = export_motion(played_motion(out), out, "demo", ("bvh", "glb"))
     scene = load_scene(spec["scene"])
     video = render_episode(scene, ep, out / "demo.mp4", args.width, args.height)
     data = scene.make_data()
@@ -68,4 +71,5 @@ def run(args: argparse.Namespace) -> int:
     print(f"video     {video}")
     print(f"pictures  {png}")
     print(f"report    {out / 'report.json'}")
+    print(f"exports   {', '.join(str(p) for p in exported.values())}")
     return 0
