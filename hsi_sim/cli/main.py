@@ -23,13 +23,13 @@ INTERNAL_ERROR = 3
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from hsi_sim.cli import (bench, check, compose, corpus, demo, export, info, navigate, preview, retarget, rollout,
-                             run, scenes, train)
+    from hsi_sim.cli import (bench, check, compose, corpus, demo, evaluate, export, info, navigate, preview,
+                             retarget, rollout, run, scenes, train)
 
     parser = argparse.ArgumentParser(prog="hsi-sim", description="Text-driven character-scene interaction in MuJoCo.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for module in (info, bench, demo, compose, retarget, navigate, check, scenes, corpus, train, preview, rollout, run,
-                   export):
+                   evaluate, export):
         p = sub.add_parser(module.NAME, help=module.HELP, description=module.__doc__)
         module.add_arguments(p)
         p.set_defaults(run=module.run)

@@ -6,12 +6,16 @@
 | key | shape | meaning |
 |---|---|---|
 | ``joints`` | (T, 28, 3) | generated joints at ``fps`` (30), world, m |
+| ``played_joints`` | (T, 28, 3) | the played skeleton: forward kinematics of ``qpos`` (what MuJoCo shows; the checks and strict success use it), m |
 | ``stage`` | (T,) int | index of the stage each frame belongs to (−1: the start pose) |
 | ``contact_frame`` / ``contact_depth`` | (C,) | per contact pair and frame: the frame, its depth (m, > 0 penetrating) |
 | ``contact_body`` / ``contact_other`` | (C,) str | the humanoid body and the scene object or geom it touches |
 
 ``episode.json``: ``scene``, ``instructions``, ``seed``, ``policy``, ``stages`` (kind, motion type,
-text, target, goals, start / end frame, success, reason, grasp / release frame), ``success``,
+text, target, goals, start / end frame, grasp / release frame, the strict ``success`` and its
+``reason`` judged on the played body (``checks.success``), the rollout's run-time
+``engine_success`` / ``engine_reason``), ``success`` (every planned stage ran and passed), ``rigidity``
+(played vs generated joints, mean and 95th percentile, mm),
 ``timings`` (seconds per part and output frames per second), ``checks`` (``hsi-sim check``'s report)
 and ``interrupted`` (a Ctrl-C stopped the run; then ``interrupted_during``: generation, finish, saving or
 video, and ``success`` is false unless only the video was cut) and, with a video, ``video`` (file,
@@ -44,6 +48,7 @@ class Episode:
     contacts: dict[str, np.ndarray] = field(default_factory=dict)
     meta: dict = field(default_factory=dict)
     fps: float = 30.0
+    played: np.ndarray | None = None  # (T, 28, 3) FK of qpos
 
     @property
     def frames(self) -> int:
@@ -57,7 +62,7 @@ def file_mode() -> int:
     return 0o666 & ~umask
 
 
-def _atomic(path: Path, write) -> None:
+def atomic_write(path: Path, write) -> None:
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=f".partial{path.suffix}")
     os.close(fd)
     try:
@@ -78,6 +83,8 @@ def save_episode(folder: str | os.PathLike, ep: Episode) -> tuple[Path, Path]:
     arrays = {"scene": np.array(ep.scene), "qpos": ep.qpos.astype(np.float64), "fps": np.float64(ep.fps),
               "rest": ep.rest.astype(np.float64), "joints": ep.joints.astype(np.float32),
               "stage": ep.stage.astype(np.int32)}
+    if ep.played is not None:
+        arrays["played_joints"] = ep.played.astype(np.float32)
     if ep.object_names:
         arrays["object_names"] = np.array(ep.object_names, dtype=str)
         arrays["object_qpos"] = ep.object_qpos.astype(np.float64)
@@ -85,14 +92,14 @@ def save_episode(folder: str | os.PathLike, ep: Episode) -> tuple[Path, Path]:
         if f"contact_{k}" in ep.contacts:
             arrays[f"contact_{k}"] = ep.contacts[f"contact_{k}"]
     npz = folder / NPZ
-    _atomic(npz, lambda tmp: np.savez_compressed(tmp, **arrays))
+    atomic_write(npz, lambda tmp: np.savez_compressed(tmp, **arrays))
     return npz, save_meta(folder, ep.meta)
 
 
 def save_meta(folder: str | os.PathLike, meta: dict) -> Path:
     """Rewrite ``episode.json`` alone (atomically), e.g. once the video is done."""
     js = Path(folder) / JSON
-    _atomic(js, lambda tmp: Path(tmp).write_text(json.dumps(meta, indent=1)))
+    atomic_write(js, lambda tmp: Path(tmp).write_text(json.dumps(meta, indent=1)))
     return js
 
 
@@ -110,4 +117,4 @@ def load_episode(folder: str | os.PathLike) -> Episode:
     names = [str(n) for n in d.get("object_names", [])]
     contacts = {k: d[k] for k in d if k.startswith("contact_")}
     return Episode(str(d["scene"]), d["joints"], d["qpos"], d["rest"], d["stage"], names, d.get("object_qpos"),
-                   contacts, meta, float(d["fps"]))
+                   contacts, meta, float(d["fps"]), d.get("played_joints"))

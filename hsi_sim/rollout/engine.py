@@ -28,23 +28,25 @@ Stage ends and success:
   weld switches off there and MuJoCo takes the object until it rests; then p ≥ threshold or one
   more window (either fails when p ≥ threshold comes ``REACH_PATIENCE`` windows in without its
   event; a release that ends without reaching the place lets the object go where it is);
-- scene_interaction / hand_held: p ≥ threshold; sit / lie succeed when the pelvis ends within
-  ``seat_m`` of the goal and low enough (sitting: pelvis < 0.8 m; lying: < 0.75 m) — until then
-  they go on past p ≥ threshold, up to the length guard —, stand / get up when the pelvis is back
-  above 0.8 m.
+- scene_interaction / hand_held: p ≥ threshold; sit / lie down, stand / get up succeed by the
+  strict rules of ``checks.success`` on the generated joints (seated on the seat point, at the
+  anchor's height and facing for the last 1 s; lying along the bed's axis; standing upright) —
+  until then sit / lie go on past p ≥ threshold, up to the length guard. The episode's verdict is
+  judged again on the played body when the episode is finished (``rollout.finish``).
 A stage that does not end within its length guard (locomotion 10 s + 2 s per path metre, others
 ``max_stage_s``) is stopped and failed, and the rest of the plan is skipped: never a hang."""
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import mujoco
 import numpy as np
 import torch
 
 from hsi_sim import skeleton as sk
+from hsi_sim.checks.success import StageJudge
 from hsi_sim.conditions.voxels import LOCOMOTION, LOCOMOTION_LOOKAHEAD, DynamicStamp, LocalVoxelizer, as_channels
 from hsi_sim.corpus.build import TURN_BEFORE_WALK
 from hsi_sim.corpus.format import STAGES
@@ -61,6 +63,7 @@ from hsi_sim.scene.navigation import off_path, steering_point
 OUT_FPS = 30.0
 FINGER = {"left": sk.INDEX["left_index1"], "right": sk.INDEX["right_index1"]}
 REACH_PATIENCE = 4  # reach / release: windows before p >= threshold without the grasp / place fails the stage
+RULE_WINDOWS = 3  # stage_end "rules": other interactions end after this many windows (4.2 s)
 TURN_WINDOWS = 3  # at most this many windows per turn on the spot
 TURN_MID_WALK = np.deg2rad(100.0)  # a walk whose way gets this far off the heading turns again
 MAX_TURN_WINDOWS = 9  # turning windows per locomotion stage, at most
@@ -81,7 +84,6 @@ class RolloutSettings:
     arrive_m: float = 0.3
     grasp_m: float = 0.10
     place_m: float = 0.12
-    seat_m: float = 0.15
     max_stage_s: float = 15.0
     guidance: bool = True
     lookahead_m: float = 1.5
@@ -96,7 +98,17 @@ class RolloutSettings:
     seat_guidance: bool = True  # pull the sitting / lying body onto its pelvis goal (guidance.SeatGuidance)
     body_guidance: bool = True  # shift the standing body out of furniture (guidance.BodyGuidance)
     turn_first: bool = True  # turn on the spot before (and during) a walk whose way lies behind (RolloutEngine._turn)
+    turn_guidance: bool = True  # TurnGuidance sets the amount and side of those turns (else the model alone turns)
+    stage_end: str = "scheduler"  # "scheduler": the learned stage scheduler ends stages (with the rules below);
+    # "rules": the ablation without it — walks end by distance only, reach / release in the window of their
+    # event (or fail after REACH_PATIENCE windows), other interactions after RULE_WINDOWS windows
     threads: int | None = 1  # torch intra-op threads (batch-1 windows: 1 thread 38 ms, 2 threads 72 ms measured)
+
+    def without_guides(self) -> "RolloutSettings":
+        """The same settings with every guide off: the model alone (turns on the spot still happen,
+        as windows with the turn text, but the model decides how far)."""
+        return replace(self, guidance=False, reach_guidance=False, seat_guidance=False, body_guidance=False,
+                       turn_guidance=False)
 
 
 @dataclass
@@ -117,6 +129,9 @@ class StageResult:
     progress: int = 0  # the progress frame number the next window of this stage would get
     held_windows: int = 0  # windows generated after the stage ended (``RolloutEngine.hold``)
     turn_windows: int = 0  # locomotion: windows turning on the spot (``RolloutEngine._turn``)
+    arrive_m: float | None = None  # locomotion: the user's arrival tolerance (RolloutSettings.arrive_m), the strict rule's
+    drop: dict | None = None  # release: the released object's drop test (``DropResult.to_dict``)
+    released_by: str | None = None  # release: "stage" (at the place) or "guard" (let go where it was)
 
     def as_json(self) -> dict:
         return {**self.stage.as_json(), "start_frame": self.start, "end_frame": self.end, "windows": self.windows,
@@ -125,7 +140,8 @@ class StageResult:
                 "closest_m": None if self.closest_m is None else round(self.closest_m, 4),
                 "contact_frame": self.contact_frame, "reached_frame": self.reached_frame,
                 "held_windows": self.held_windows, "turn_windows": self.turn_windows,
-                "seconds": round(self.seconds, 3)}
+                "arrive_rule_m": self.arrive_m,
+                "drop": self.drop, "released_by": self.released_by, "seconds": round(self.seconds, 3)}
 
 
 @dataclass
@@ -152,6 +168,8 @@ class RolloutEngine:
         if not 0.1 <= settings.speed_m <= LOCOMOTION_LOOKAHEAD:
             raise UserError(f"speed {settings.speed_m:g} m per window is outside 0.1-{LOCOMOTION_LOOKAHEAD:g} "
                             "(what the policy was trained on); choose one in that range")
+        if settings.stage_end not in ("scheduler", "rules"):
+            raise UserError(f"stage_end {settings.stage_end!r} is not 'scheduler' or 'rules'")
         if settings.threads is not None:
             torch.set_num_threads(settings.threads)
         self.cfg = policy.generator.cfg
@@ -233,7 +251,8 @@ class RolloutEngine:
         body = None
         if self.body is not None and stage.need_scene and stage.kind in BODY_GUIDED:
             body = self.body.frame(origin, yaw)
-        turn = self.turn.frame(origin, yaw, heading_goal) if heading_goal is not None else None
+        turn = self.turn.frame(origin, yaw, heading_goal) \
+            if heading_goal is not None and self.settings.turn_guidance else None
         guide = compose(turn, body, self.guidance.frame(origin, yaw) if self.guidance is not None else None, reach, seat)
         canon_hist = sk.to_frame(hist[None], origin[None], np.array([yaw]))
         window = self.policy.generator.sample(canon_hist, cond, self.generator, guide)[0].astype(np.float64)
@@ -319,11 +338,13 @@ class RolloutEngine:
             state.joints.extend(fine)
             if event and after_event is None:
                 after_event = k
-            end = p >= self.policy.threshold
+            end = p >= self.policy.threshold if s.stage_end == "scheduler" else \
+                stage.kind in ("reach", "release") or (stage.kind != LOCOMOTION and k + 1 >= RULE_WINDOWS)
             last = state.joints[-1]
             if stage.kind == LOCOMOTION:
                 dist = float(np.linalg.norm(last[sk.PELVIS, :2] - stage.pelvis_goal))
                 arrive = s.arrive_m if stage.arrive_m is None else min(s.arrive_m, stage.arrive_m)
+                res.arrive_m = s.arrive_m
                 if dist < best_dist - 0.02:
                     best_dist, best_k = dist, k
                 stalled = (float(np.linalg.norm(new10[-1, sk.PELVIS, :2] - new10[0, sk.PELVIS, :2])) < STALLED_M
@@ -341,14 +362,14 @@ class RolloutEngine:
                     res.reason = f"ended without {'a grasp' if stage.kind == 'reach' else 'reaching the place'}"
                     break
             elif end:
-                res.success, res.reason = self._interaction_success(stage, last)
+                res.success, res.reason = self._interaction_success(stage, state, res)
                 if res.success or stage.motion_type not in SEAT_HEIGHTS:
                     break  # sit / lie down go on (to the length guard) until seated: the scheduler ends them early
         else:
             res.reason = f"length guard: did not end within {limit_s:.0f} s"
         if stage.kind == "release" and self.objects.held is not None and res.release_frame is None:
-            self.objects.release(len(state.joints) - 1)  # let go anyway: the object falls where it is
-            res.release_frame = len(state.joints) - 1
+            rel = self.objects.release(len(state.joints) - 1)  # let go anyway: the object falls where it is
+            res.release_frame, res.released_by, res.drop = len(state.joints) - 1, "guard", rel.drop.to_dict()
         res.end, res.progress = len(state.joints), progress
         res.seconds = time.perf_counter() - t_start
         return res
@@ -399,15 +420,14 @@ class RolloutEngine:
             res.held_windows += 1
         res.end = len(state.joints)
 
-    def _interaction_success(self, stage: Stage, pose: np.ndarray) -> tuple[bool, str]:
-        h = float(pose[sk.PELVIS, 2])
-        if stage.motion_type in ("sit_down", "lie_down") and stage.pelvis_goal is not None:
-            d = float(np.linalg.norm(pose[sk.PELVIS, :2] - stage.pelvis_goal))
-            low = 0.8 if stage.motion_type == "sit_down" else 0.75
-            ok = d <= self.settings.seat_m and h < low
-            return ok, f"pelvis {d:.2f} m from the {stage.anchor or 'goal'}, {h:.2f} m high"
-        if stage.motion_type in ("stand_up", "get_up"):
-            return h > 0.8, f"pelvis {h:.2f} m high"
+    def _interaction_success(self, stage: Stage, state: RolloutState, res: StageResult) -> tuple[bool, str]:
+        """Sit / lie down / stand up / get up: the strict rules (``checks.success``) on the generated
+        joints so far (lying without the skin-depth part, which needs the played body); the
+        episode's verdict is judged again on the played body (``rollout.finish``)."""
+        if stage.motion_type in ("sit_down", "lie_down", "stand_up", "get_up"):
+            judge = StageJudge(self.scene, np.stack(state.joints), None, [], None, OUT_FPS)
+            record = {**stage.as_json(), "start_frame": res.start, "end_frame": len(state.joints)}
+            return judge.judge(record, self.settings.arrive_m)
         return True, "ended by the scheduler"
 
     def _objects(self, state: RolloutState, stage: Stage, fine: np.ndarray, first: int, res: StageResult) -> bool:
@@ -462,6 +482,7 @@ class RolloutEngine:
                     tr.poses[name] = held[i]
                     rel = tr.release(first + i)
                     res.release_frame, event = first + i, True
+                    res.released_by, res.drop = "stage", rel.drop.to_dict()
                     path = rel.drop.path
                     for j in range(i, len(fine)):
                         poses[j][name] = path[min(j - i, len(path) - 1)]

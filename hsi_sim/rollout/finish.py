@@ -1,8 +1,12 @@
-"""From a rollout state to an episode: IK to humanoid qpos, object tracks, contacts, checks.
+"""From a rollout state to an episode: IK to humanoid qpos, object tracks, contacts, strict success, checks.
 
 The generated joints (30 fps) are fitted by the retargeter with the scene's humanoid (the
-corpus's proportions, so no shape fit); the objects a stage grasped get their per-frame poses;
-MuJoCo's contact report gives the per-frame contacts; ``hsi-sim check``'s report comes with it."""
+corpus's proportions, so no shape fit); the played skeleton is the forward kinematics of that
+qpos; the objects a stage grasped get their per-frame poses; every stage is judged again by the
+strict rules of ``checks.success`` on the played body (the rollout's own verdict is kept as
+``engine_success`` / ``engine_reason``), and the episode succeeds only when every planned stage
+ran and passed; MuJoCo's contact report gives the per-frame contacts; ``hsi-sim check``'s report
+comes with it."""
 
 from __future__ import annotations
 
@@ -11,6 +15,7 @@ import time
 import numpy as np
 
 from hsi_sim.checks import metrics
+from hsi_sim.checks.success import StageJudge, judge_stages
 from hsi_sim.checks.trajectory import Trajectory, run_checks
 from hsi_sim.episode.record import Episode
 from hsi_sim.humanoid.retarget import Retargeter
@@ -18,7 +23,9 @@ from hsi_sim.rollout.engine import OUT_FPS, RolloutState
 from hsi_sim.scene import Scene
 
 
-def finish(scene: Scene, state: RolloutState, meta: dict, checks: bool = True) -> Episode:
+def finish(scene: Scene, state: RolloutState, meta: dict, checks: bool = True, arrive_m: float = 0.3) -> Episode:
+    """``meta``: the episode's story so far (``stages`` = ``StageResult.as_json()`` records, ``plans``,
+    ``instructions``, ``interrupted``); ``arrive_m``: the walks' strict arrival tolerance (m)."""
     t0 = time.perf_counter()
     n = min(len(state.joints), len(state.object_poses))
     joints = np.stack(state.joints[:n])
@@ -29,6 +36,17 @@ def finish(scene: Scene, state: RolloutState, meta: dict, checks: bool = True) -
     stage = np.full(n, -1, np.int32)
     for k, r in enumerate(state.stages):
         stage[r.start + 1: min(r.end, n)] = k
+    played = scene.humanoid.joints_from_qpos(fit.qpos)
+    judge = StageJudge(scene, played, fit.qpos, moved, obj, OUT_FPS)
+    meta = dict(meta)
+    meta["stages"] = judge_stages(judge, meta.get("stages", []), arrive_m)
+    planned = sum(len(p["stages"]) for p in meta.get("plans", []))
+    complete = (len(meta["stages"]) == planned and len(meta.get("plans", [])) == len(meta.get("instructions", []))
+                and not meta.get("interrupted", False))
+    meta["success"] = bool(meta["stages"]) and complete and all(r["success"] for r in meta["stages"])
+    deviation = np.linalg.norm(played - joints, axis=-1)
+    meta.setdefault("rigidity", {}).update({"played_vs_generated_mean_mm": round(float(deviation.mean()) * 1e3, 2),
+                                            "played_vs_generated_p95_mm": round(float(np.percentile(deviation, 95)) * 1e3, 2)})
     report = metrics.contact_report(scene, fit.qpos, tuple(moved), obj)
     rows = [(t, c["body"], c["other"], c["depth_m"]) for t, frame in enumerate(report) for c in frame]
     contacts = {"contact_frame": np.array([r[0] for r in rows], np.int32),
@@ -37,7 +55,7 @@ def finish(scene: Scene, state: RolloutState, meta: dict, checks: bool = True) -
                 "contact_depth": np.array([r[3] for r in rows], np.float32)}
     t2 = time.perf_counter()
     ep = Episode(scene.path.as_posix() if scene.path is not None and not _is_library(scene) else scene.name,
-                 joints, fit.qpos, scene.humanoid.shape.rest, stage, moved, obj, contacts, dict(meta), OUT_FPS)
+                 joints, fit.qpos, scene.humanoid.shape.rest, stage, moved, obj, contacts, meta, OUT_FPS, played)
     if checks:
         traj = Trajectory(ep.scene, fit.qpos, scene.humanoid.shape.rest, tuple(moved), obj, OUT_FPS)
         ep.meta["checks"] = run_checks(traj)

@@ -1,0 +1,201 @@
+"""One trial × one row -> a record: what the rollout did and its metrics on the played body.
+
+Rows are the variants a table compares (``ROWS``): the rollout as shipped ("ours"), the model
+alone (every guide off), the scene-blind straight-line baseline, the scene token zeroed with the
+path planner kept, the stage scheduler replaced by distance / time rules. Every figure comes from
+the played skeleton (forward kinematics of the retargeted qpos), as the strict rules do.
+
+Metrics (DESIGN.md): penetration after DIMOS on 10,475 skin points (the floor excluded), foot
+sliding after NeMF (cm per frame at 30 fps), arrival = the final pelvis within ``ARRIVE_M`` of the
+goal; reaching error = index knuckle to target where the reach ended (``checks.success.reach_end``),
+time used = first frame within ``REACHED_M`` from the stage's start, success within ``REACH_OK_M``."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from hsi_sim import skeleton as sk
+from hsi_sim.checks.success import FINGER, reach_end
+from hsi_sim.rollout.engine import OUT_FPS, RolloutSettings
+
+ARRIVE_M = 0.5  # the paper's locomotion success radius
+REACHED_M, REACH_OK_M = 0.20, 0.06
+
+#: suite -> row -> (what it is, settings change, need_scene)
+ROWS: dict[str, dict[str, str]] = {
+    "locomotion": {"ours": "the rollout as shipped (planner path, guides)",
+                   "no_guides": "ours with every guide off (the model alone on the planner's path)",
+                   "straight_line": "scene-blind baseline: no path, the goal straight ahead, scene token zeroed",
+                   "scene_zeroed": "ours with the scene token zeroed (path kept): what the voxels add"},
+    "reaching": {"model_alone": "the model alone (no guides): the headline",
+                 "guided": "with the rollout's guides (reach guidance pulls the hand onto the target)"},
+    "episodes": {"ours": "the rollout as shipped",
+                 "no_guides": "every guide off (the model alone)",
+                 "rule_ends": "stages end by distance / time rules instead of the learned scheduler"},
+}
+
+
+def row_settings(row: str, seed: int) -> tuple[RolloutSettings, bool]:
+    """(settings, need_scene) of a row."""
+    s = RolloutSettings(seed=seed)
+    if row in ("no_guides", "model_alone"):
+        return s.without_guides(), True
+    if row == "straight_line":
+        return RolloutSettings(seed=seed, straight_line=True), False
+    if row == "scene_zeroed":
+        return s, False
+    if row == "rule_ends":
+        return RolloutSettings(seed=seed, stage_end="rules"), True
+    return s, True
+
+
+@dataclass
+class Context:
+    """What a worker keeps between trials: the policy, and per scene the scene, its skin points, its planner."""
+
+    policy_ref: str | None
+    policy: object = None
+    scenes: dict = field(default_factory=dict)
+
+    def load(self):
+        if self.policy is None:
+            from hsi_sim.rollout.policy import load_policy
+
+            self.policy = load_policy(self.policy_ref, guide_steps=2)
+        return self.policy
+
+    def scene(self, ref: str):
+        if ref not in self.scenes:
+            from hsi_sim.checks.surface import sample_surface
+            from hsi_sim.planner.planner import Planner
+            from hsi_sim.scene import load_scene
+
+            scene = load_scene(ref)
+            self.scenes = {ref: (scene, sample_surface(scene.humanoid), Planner(scene))}  # one scene at a time
+        return self.scenes[ref]
+
+
+def _played(scene, joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    from hsi_sim.humanoid.retarget import Retargeter
+
+    fit = Retargeter(scene.humanoid).solve(np.asarray(joints))
+    return fit.qpos, scene.humanoid.joints_from_qpos(fit.qpos)
+
+
+def _save_track(path: Path | None, qpos: np.ndarray) -> None:
+    if path is not None:
+        from hsi_sim.episode.record import atomic_write
+
+        atomic_write(path, lambda tmp: np.savez_compressed(tmp, qpos=qpos.astype(np.float32)))
+
+
+def locomotion(ctx: Context, trial: dict, row: str, track: Path | None = None) -> dict:
+    from hsi_sim.checks import metrics
+    from hsi_sim.planner.stages import Stage
+    from hsi_sim.rollout.engine import RolloutEngine, start_pose
+
+    policy = ctx.load()
+    scene, surface, _ = ctx.scene(trial["scene"])
+    settings, need_scene = row_settings(row, trial["seed"])
+    engine = RolloutEngine(scene, policy, settings)
+    x, y, h = trial["start"]
+    state = engine.begin(start_pose(policy.start_pose, np.array([x, y]), math.radians(h)))
+    goal = np.asarray(trial["goal"])
+    engine.run(state, [Stage("locomotion", "walk", trial["text"], pelvis_goal=goal, need_scene=need_scene)])
+    qpos, played = _played(scene, np.stack(state.joints))
+    sdf, _ = metrics.skin_distances(surface, scene.humanoid, qpos, scene.grid(), scene.index.bounds)
+    pen = metrics.penetration(sdf)
+    per_frame = np.maximum(-sdf, 0).sum(axis=1)
+    d = float(np.linalg.norm(played[-1, sk.PELVIS, :2] - goal))
+    _save_track(track, qpos)
+    r = state.stages[0]
+    return {"arrived": d <= ARRIVE_M, "distance_m": d, "pene_scene": pen["pene_scene"], "pene_mean": pen["pene_mean_m"],
+            "pene_max": pen["pene_max_m"], "foot_sliding_cm": metrics.foot_sliding(played)["foot_sliding_cm"],
+            "seconds": (len(played) - 1) / OUT_FPS, "windows": r.windows, "engine_reason": r.reason,
+            "key_frame": int(np.argmax(per_frame)), "badness": pen["pene_max_m"] + (0.0 if d <= ARRIVE_M else 100.0 + d)}
+
+
+def reaching(ctx: Context, trial: dict, row: str, track: Path | None = None) -> dict:
+    from hsi_sim.planner.stages import Stage
+    from hsi_sim.rollout.engine import RolloutEngine, start_pose
+
+    policy = ctx.load()
+    scene, _, _ = ctx.scene(trial["scene"])
+    settings, _ = row_settings(row, trial["seed"])
+    engine = RolloutEngine(scene, policy, settings)
+    x, y, h = trial["start"]
+    state = engine.begin(start_pose(policy.start_pose, np.array([x, y]), math.radians(h)))
+    target = np.asarray(trial["target"])
+    engine.run(state, [Stage("reach", "reach", trial["text"], hand_goal=target, hand=trial["hand"])])
+    r = state.stages[0]
+    qpos, played = _played(scene, np.stack(state.joints))
+    finger = played[r.start:, FINGER[trial["hand"]]]
+    d = np.linalg.norm(finger - target, axis=1)
+    k = reach_end(finger, target, OUT_FPS)
+    within = np.flatnonzero(d <= REACHED_M)
+    _save_track(track, qpos)
+    return {"error_m": float(d[k]), "success": bool(d[k] <= REACH_OK_M),
+            "time_s": float(within[0] / OUT_FPS) if len(within) else None, "last_frame_error_m": float(d[-1]),
+            "closest_m": float(d.min()), "engine_success": r.success, "engine_reason": r.reason,
+            "key_frame": int(r.start + k), "badness": float(d[k])}
+
+
+def episode(ctx: Context, trial: dict, row: str, folder: Path | None = None) -> dict:
+    """The episode of ``trial["instructions"]`` (planned one after another from the state the last
+    left, stopping at the first failed stage), finished, judged strictly and saved to ``folder``."""
+    from hsi_sim.episode.record import save_episode
+    from hsi_sim.errors import UserError
+    from hsi_sim.planner.stages import CharacterState
+    from hsi_sim.rollout.engine import RolloutEngine, start_pose
+    from hsi_sim.rollout.finish import finish
+
+    policy = ctx.load()
+    scene, _, planner = ctx.scene(trial["scene"])
+    settings, _ = row_settings(row, trial["seed"])
+    engine = RolloutEngine(scene, policy, settings)
+    x, y, h = trial["start"]
+    state = engine.begin(start_pose(policy.start_pose, np.array([x, y]), math.radians(h)))
+    char = CharacterState(np.array([x, y]), math.radians(h))
+    meta = {"scene": scene.name, "instructions": trial["instructions"], "seed": trial["seed"], "row": row,
+            "plans": [], "interrupted": False}
+    for k, text in enumerate(trial["instructions"]):
+        try:
+            plan = planner.plan(text, char, None, object_poses=engine.objects.poses if k else None)
+        except UserError as e:
+            return {"success": False, "failed_stage": "plan", "reason": f"planner: {e}", "stages": [], "badness": 1e6}
+        meta["plans"].append(plan.as_json())
+        before = len(state.stages)
+        engine.run(state, plan.stages)
+        done = state.stages[before:]
+        if len(done) < len(plan.stages) or not all(r.success for r in done):
+            break
+        char = plan.final_state
+        last = state.joints[-1]
+        char.pelvis_xy, char.heading = last[sk.PELVIS, :2].copy(), float(sk.heading(last))
+    last = state.stages[-1] if state.stages else None
+    if last is not None and last.success and last.stage.kind != "locomotion" and \
+            len(meta["plans"]) == len(trial["instructions"]):
+        engine.hold(state, last, settings.hold_windows)
+    meta["stages"] = [r.as_json() for r in state.stages]
+    ep = finish(scene, state, meta, checks=False, arrive_m=settings.arrive_m)
+    if folder is not None:
+        save_episode(folder, ep)
+    stages = ep.meta["stages"]
+    planned = [s for p in meta["plans"] for s in p["stages"]]
+    first = next((s for s in stages if not s["success"]), None)
+    if first is None and len(stages) < len(planned):
+        first = {**planned[len(stages)], "reason": "not started", "end_frame": ep.frames}
+    return {"success": bool(ep.meta["success"]), "failed_stage": None if first is None else first["motion_type"],
+            "reason": None if first is None else first["reason"],
+            "stages": [{k: s.get(k) for k in ("kind", "motion_type", "success", "reason", "engine_success",
+                                               "engine_reason", "strict", "start_frame", "end_frame")} for s in stages],
+            "seconds": ep.frames / OUT_FPS, "rigidity": ep.meta.get("rigidity"),
+            "key_frame": int(min(ep.frames, (first or {"end_frame": ep.frames})["end_frame"]) - 1),
+            "badness": 0.0 if first is None else 1.0 + stages.index(first) if first in stages else 1.0}
+
+
+RUNNERS = {"locomotion": locomotion, "reaching": reaching, "episodes": episode}

@@ -1,0 +1,172 @@
+"""Records -> the tables: mean ± 1.96σ/√n per metric, per suite and row (results.json, results.md).
+
+σ is the sample standard deviation (ddof 1; 0 for n = 1); a fraction's interval uses the same
+formula on its 0/1 values. Skipped trials are counted with their reasons, never averaged in."""
+
+from __future__ import annotations
+
+from collections import Counter
+
+import numpy as np
+
+from hsi_sim.eval.runner import ROWS
+
+
+def stat(values) -> dict:
+    """{"mean", "ci95", "n"} of the finite values (None without any)."""
+    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], np.float64)
+    if not len(v):
+        return {"mean": None, "ci95": None, "n": 0}
+    ci = 1.96 * float(v.std(ddof=1)) / np.sqrt(len(v)) if len(v) > 1 else 0.0
+    return {"mean": float(v.mean()), "ci95": ci, "n": int(len(v))}
+
+
+def _median(values) -> float | None:
+    v = [x for x in values if x is not None]
+    return float(np.median(v)) if v else None
+
+
+def _skips(records: list[dict]) -> dict:
+    return dict(Counter(r["skipped"] for r in records if r.get("skipped")))
+
+
+def locomotion(records: list[dict]) -> dict:
+    out = {}
+    for row in ROWS["locomotion"]:
+        rs = [r for r in records if r.get("row") == row and not r.get("skipped")]
+        out[row] = {"pene_scene_pct": stat([100 * r["pene_scene"] for r in rs]), "pene_mean": stat([r["pene_mean"] for r in rs]),
+                    "pene_max": stat([r["pene_max"] for r in rs]), "foot_sliding_cm": stat([r["foot_sliding_cm"] for r in rs]),
+                    "arrived": stat([float(r["arrived"]) for r in rs]), "trials": len(rs)}
+    out["skipped"] = _skips([r for r in records if r.get("row") in (None, "ours")])
+    return out
+
+
+def reaching(records: list[dict]) -> dict:
+    out = {}
+    for row in ROWS["reaching"]:
+        rs = [r for r in records if r.get("row") == row and not r.get("skipped")]
+        out[row] = {"error_m": stat([r["error_m"] for r in rs]), "median_error_m": _median([r["error_m"] for r in rs]),
+                    "time_s": stat([r["time_s"] for r in rs]), "success": stat([float(r["success"]) for r in rs]),
+                    "reached": stat([float(r["time_s"] is not None) for r in rs]),
+                    "last_frame_error_m": stat([r["last_frame_error_m"] for r in rs]),
+                    "closest_m": stat([r["closest_m"] for r in rs]), "trials": len(rs)}
+    out["skipped"] = _skips([r for r in records if r.get("row") in (None, "model_alone")])
+    return out
+
+
+def _stage_figure(records: list[dict], motion: str, key: str) -> list[float]:
+    return [s["strict"][key] for r in records for s in r.get("stages", [])
+            if s["motion_type"] == motion and key in (s.get("strict") or {})]
+
+
+def episodes(records: list[dict]) -> dict:
+    out: dict = {}
+    kinds = list(dict.fromkeys(r["kind"] for r in records if "kind" in r))
+    for row in ROWS["episodes"]:
+        per = {}
+        for kind in kinds:
+            rs = [r for r in records if r.get("row") == row and r.get("kind") == kind and not r.get("skipped")]
+            fails = Counter(f"{r['failed_stage']}: {_short(r['reason'])}" for r in rs if not r["success"])
+            entry = {"success": stat([float(r["success"]) for r in rs]), "trials": len(rs),
+                     "failures": dict(fails.most_common(4))}
+            if kind in ("sit", "multi_step", "get_up"):
+                entry["median_sit_facing_deg"] = _median(_stage_figure(rs, "sit_down", "facing_deg"))
+            if kind == "get_up":
+                got = [s for r in rs for s in r.get("stages", []) if s["motion_type"] in ("stand_up", "get_up")]
+                entry["rise_success_given_reached"] = stat([float(s["success"]) for s in got])
+            per[kind] = entry
+        rig = [r["rigidity"] for r in records if r.get("row") == row and r.get("rigidity")]
+        per["rigidity"] = {"played_vs_generated_mean_mm": stat([g["played_vs_generated_mean_mm"] for g in rig]),
+                           "played_vs_generated_p95_mm": stat([g["played_vs_generated_p95_mm"] for g in rig])}
+        out[row] = per
+    out["skipped"] = _skips([r for r in records if r.get("row") in (None, "ours")])
+    return out
+
+
+def _short(reason: str | None) -> str:
+    """A reason without its figures, so that like failures count together."""
+    import re
+
+    text = re.sub(r"[-+]?\d+(\.\d+)?", "#", reason or "")
+    return text.split(" (rule")[0][:90]
+
+
+AGGREGATE = {"locomotion": locomotion, "reaching": reaching, "episodes": episodes}
+
+
+def _f(s: dict | None, digits: int = 3, scale: float = 1.0) -> str:
+    if not s or s.get("mean") is None:
+        return "—"
+    return f"{s['mean'] * scale:.{digits}f} ± {s['ci95'] * scale:.{digits}f}"
+
+
+def markdown(results: dict) -> str:
+    """results.json -> results.md."""
+    lines = [f"# Evaluation: {results['policy']}", "",
+             f"Scenes: {', '.join(results['scenes'])}; trials per suite (per episode type): {results['trials']}; "
+             f"seeds: {results['seeds']}; wall time {results['wall_s'] / 60:.1f} min on {results['workers']} worker(s)"
+             f"{' (partial: interrupted)' if results.get('partial') else ''}.",
+             "Every figure is measured on the played body (FK of the retargeted qpos); mean ± 1.96σ/√n.", ""]
+    if "locomotion" in results:
+        t = results["locomotion"]
+        lines += ["## Table 1: locomotion (blocked start/goal pairs ≥ 2 m apart)", "",
+                  "| row | n | Pene%scene | Pene_mean | Pene_max | foot sliding (cm) | arrived ≤ 0.5 m |", "|---|---|---|---|---|---|---|"]
+        for row, what in ROWS["locomotion"].items():
+            r = t[row]
+            lines.append(f"| {row}: {what} | {r['trials']} | {_f(r['pene_scene_pct'], 3)} | {_f(r['pene_mean'])} | "
+                         f"{_f(r['pene_max'])} | {_f(r['foot_sliding_cm'])} | {_f(r['arrived'], 2)} |")
+        lines += _skip_lines(t["skipped"])
+    if "reaching" in results:
+        t = results["reaching"]
+        lines += ["## Table 2: reaching (start 0.45–1.5 m away, heading ±90° off the target)", "",
+                  "error = index knuckle to target where the reach ended (the hand at rest nearest the target); "
+                  "time = first within 0.20 m; success = error ≤ 0.06 m.", "",
+                  "| row | n | error (m) | median error | time used (s) | success | within 0.20 m | error at the stage's last frame | closest approach |",
+                  "|---|---|---|---|---|---|---|---|---|"]
+        for row, what in ROWS["reaching"].items():
+            r = t[row]
+            med = "—" if r["median_error_m"] is None else f"{r['median_error_m']:.3f}"
+            lines.append(f"| {row}: {what} | {r['trials']} | {_f(r['error_m'])} | {med} | {_f(r['time_s'], 2)} | "
+                         f"{_f(r['success'], 2)} | {_f(r['reached'], 2)} | {_f(r['last_frame_error_m'])} | {_f(r['closest_m'])} |")
+        lines += _skip_lines(t["skipped"])
+    if "interaction" in results:
+        t = results["interaction"]
+        lines += ["## Table 3: interaction realism (eval corpus windows, text–motion feature evaluator)", "",
+                  t.get("note", ""), "",
+                  "| row | FID ↓ | Diversity → | MultiModality | R-precision top-1 | top-2 | top-3 |", "|---|---|---|---|---|---|---|"]
+        for row, r in t["rows"].items():
+            rp = r["r_precision"]
+            lines.append(f"| {row}: {r['what']} | {_f(r['fid'])} | {_f(r['diversity'])} | {_f(r['multimodality'])} | "
+                         f"{_f(rp[0])} | {_f(rp[1])} | {_f(rp[2])} |")
+        lines.append("")
+    if "episodes" in results:
+        t = results["episodes"]
+        kinds = [k for k in next(iter(t[r] for r in ROWS["episodes"])) if k != "rigidity"]
+        lines += ["## Episodes: strict success per instruction type", "",
+                  "| type | " + " | ".join(ROWS["episodes"]) + " | first failing stage (ours, count) |",
+                  "|---|" + "---|" * len(ROWS["episodes"]) + "---|"]
+        for kind in kinds:
+            cells = [f"{_f(t[row][kind]['success'], 2)} (n {t[row][kind]['trials']})" for row in ROWS["episodes"]]
+            fails = "; ".join(f"{k} ×{v}" for k, v in t["ours"][kind]["failures"].items()) or "—"
+            lines.append(f"| {kind} | " + " | ".join(cells) + f" | {fails} |")
+        lines.append("")
+        for row in ROWS["episodes"]:
+            extra = []
+            for kind in kinds:
+                e = t[row][kind]
+                if e.get("median_sit_facing_deg") is not None:
+                    extra.append(f"{kind}: median sit facing error {e['median_sit_facing_deg']:.0f}°")
+                if "rise_success_given_reached" in e:
+                    extra.append(f"get up once seated / lying: {_f(e['rise_success_given_reached'], 2)}")
+            rig = t[row]["rigidity"]
+            extra.append(f"played vs generated joints: mean {_f(rig['played_vs_generated_mean_mm'], 1)} mm, "
+                         f"95th pct {_f(rig['played_vs_generated_p95_mm'], 1)} mm")
+            lines.append(f"- {row} ({ROWS['episodes'][row]}): " + "; ".join(extra))
+        lines += _skip_lines(t["skipped"])
+    return "\n".join(lines) + "\n"
+
+
+def _skip_lines(skipped: dict) -> list[str]:
+    if not skipped:
+        return ["", "Skipped trials: none.", ""]
+    return ["", "Skipped trials: " + "; ".join(f"{why} ×{n}" for why, n in skipped.items()) + ".", ""]
