@@ -143,11 +143,13 @@ def glb_world_positions(path, frame: int) -> dict[str, np.ndarray]:
 def _validator() -> list[str]:
     """The command that runs the Khronos glTF validator on a file, installed under the cache; skip if npm is missing."""
     npm, node = shutil.which("npm"), shutil.which("node")
-    if not npm or not node:
-        pytest.skip("npm / node not found: install Node.js to run the Khronos glTF validator (gltf-validator)")
+    if not node:
+        pytest.skip("node not found: install Node.js (with npm) to run the Khronos glTF validator (gltf-validator)")
     folder = (paths.cache_dir() / "gltf-validator").resolve()
     module = folder / "node_modules" / "gltf-validator"
     if not (module / "package.json").is_file():
+        if not npm:
+            pytest.skip(f"npm not found: install npm to fetch {VALIDATOR} into {folder}")
         folder.mkdir(parents=True, exist_ok=True)
         res = subprocess.run([npm, "install", "--prefix", str(folder), "--no-audit", "--no-fund", "--silent", VALIDATOR],
                              capture_output=True, text=True, timeout=300)
@@ -186,6 +188,7 @@ def test_glb_loads_in_trimesh_with_the_episode_nodes_and_animation(episode, expo
     bounds = loaded.bounds
     assert bounds[1][1] - bounds[0][1] > 2.0 and bounds[1][1] - bounds[0][1] < bounds[1][0] - bounds[0][0]  # y up room
 
+    assert doc.asset.extras == {"fps": 30.0, "frames": m.frames, "units": "m", "up": "y (node 0 turns MuJoCo's z up)"}
     anim = doc.animations[0]
     times = _accessor(doc, doc.binary_blob(), anim.samplers[0].input)[:, 0]
     assert len(times) == m.frames and abs(times[-1] - (m.frames - 1) / m.fps) < 1e-5

@@ -146,7 +146,9 @@ def scene_glb(model: mujoco.MjModel, qpos: np.ndarray, fps: float = 30.0,
     qpos = np.atleast_2d(np.asarray(qpos, dtype=np.float64))
     n = qpos.shape[0]
     trans, quat = body_poses(model, qpos)
-    doc = gl.GLTF2(asset=gl.Asset(generator="hsi-sim export", version="2.0"), scene=0, nodes=[], meshes=[],
+    asset = gl.Asset(generator="hsi-sim export", version="2.0",
+                     extras={"fps": float(fps), "frames": int(n), "units": "m", "up": "y (node 0 turns MuJoCo's z up)"})
+    doc = gl.GLTF2(asset=asset, scene=0, nodes=[], meshes=[],
                    materials=[], accessors=[], bufferViews=[], buffers=[])
     blob = _Blob(doc)
     materials: dict[tuple, int] = {}
