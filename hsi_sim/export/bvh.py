@@ -16,9 +16,10 @@ degrees to one angle leaves the rotation as it is), so curves do not jump by 360
 
 Units and axes: centimetres (``units="cm"``, the usual BVH unit) or metres (``units="m"``); axes
 z up, a character at heading 0 facing +x, as in this project (``y_up=True``: the basis change
-(x, y, z) -> (x, z, -y), for tools that expect y up). BVH has no comment syntax (Blender rejects a
-line before HIERARCHY and reads every line after MOTION as numbers), so the units and axes are
-stated in the side file of object poses, in ``hsi-sim export``'s output and in docs/export.md.
+(x, y, z) -> (x, z, -y), for tools that expect y up). BVH has no comment syntax (a comment line
+fails in Blender's importer or in :mod:`hsi_sim.mocap.bvh`, wherever it goes; docs/export.md), so
+the units and axes are stated in the side file of object poses, in ``hsi-sim export``'s output and
+in docs/export.md.
 
 Held objects: a side file ``NAME.objects.csv`` with one row per frame and object (position in
 the same units and axes, quaternion w x y z), see :func:`object_poses_csv`.
