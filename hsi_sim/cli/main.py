@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import sys
 import traceback
 from pathlib import Path
@@ -22,11 +23,26 @@ USER_ERRORS = (UserError, NoGLBackend)
 INTERNAL_ERROR = 3
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse with one-line usage errors (``hsi-sim: error: CMD: ...; see hsi-sim CMD --help``) and
+    negative numbers in any float spelling (``-1e+16``, ``-inf``) read as values, not options."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"^-(?:(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|inf|infinity|nan)$",
+                                                   re.IGNORECASE)
+
+    def error(self, message: str):
+        command = self.prog.removeprefix("hsi-sim").strip()
+        self.exit(2, f"hsi-sim: error: {command + ': ' if command else ''}{' '.join(message.split())}; "
+                     f"see {self.prog} --help\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from hsi_sim.cli import (bench, check, compose, corpus, demo, evaluate, export, info, navigate, preview,
                              retarget, rollout, run, scenes, train)
 
-    parser = argparse.ArgumentParser(prog="hsi-sim", description="Text-driven character-scene interaction in MuJoCo.")
+    parser = Parser(prog="hsi-sim", description="Text-driven character-scene interaction in MuJoCo.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for module in (info, bench, demo, compose, retarget, navigate, check, scenes, corpus, train, preview, rollout, run,
                    evaluate, export):
@@ -38,7 +54,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as e:  # --help (0) or a usage error (2, one line): a code, also when called in-process
+        return e.code if isinstance(e.code, int) else 2
     args.argv = list(sys.argv[1:] if argv is None else argv)  # the command line, for records such as model cards
     try:
         return int(args.run(args) or 0)
