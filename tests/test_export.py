@@ -254,6 +254,11 @@ def test_bad_input_is_one_line_and_exit_2(episode, tmp_path, capsys):
     bad = tmp_path / "bad.npz"
     np.savez(bad, trans=np.zeros((3, 3)))
     cases.append((["retarget", str(bad), "--out", str(tmp_path / "x.npz")], "lacks root_orient, pose_body"))
+    nan_rest = tmp_path / "nan_rest.npz"
+    np.savez(nan_rest, trans=np.zeros((2, 3)), root_orient=np.zeros((2, 3)), pose_body=np.zeros((2, 63)),
+             rest=np.full((28, 3), np.nan))
+    cases.append((["retarget", str(nan_rest), "--out", str(tmp_path / "x.npz")], "rest in"))
+    cases.append((["export", str(episode), "--out", str(tmp_path), "--name", "a/b"], "plain file name"))
     for argv, msg in cases:
         capsys.readouterr()
         assert main(argv) == 2, argv

@@ -45,7 +45,9 @@ def run(args: argparse.Namespace) -> int:
 
     formats = parse_formats(args.format)
     motion = played_motion(args.input)
-    name = args.name or (args.input.name if args.input.is_dir() else args.input.stem)
+    name = args.name or (args.input.resolve().name if args.input.is_dir() else args.input.stem)
+    if not name or name in (".", "..") or Path(name).name != name:
+        raise UserError(f"--name {name!r} must be a plain file name without folders; put the folder in --out")
     out = paths.writable_folder(args.out)
     written = export_motion(motion, out, name, formats, units=args.units, y_up=args.y_up)
     axes = "y up" if args.y_up else "z up"

@@ -105,7 +105,8 @@ def load_smplx(path: str | os.PathLike) -> dict[str, np.ndarray]:
     for k, shape in want.items():
         a = data[k]
         if a.shape != shape or n < 1 or not np.issubdtype(a.dtype, np.number):
-            raise UserError(f"{k} in {path} must be numeric with shape (T, {shape[1]}) and T >= 1 like trans, "
+            raise UserError(f"{k} in {path} must be numeric with shape (T, {shape[1]}), T >= 1 frames (the same T in "
+                            f"trans, root_orient and pose_body), "
                             f"got {a.dtype} {a.shape}")
         if not np.all(np.isfinite(a)):
             raise UserError(f"{k} in {path} has NaN or infinite values; clean or drop those frames")
@@ -115,12 +116,11 @@ def load_smplx(path: str | os.PathLike) -> dict[str, np.ndarray]:
     fps = np.asarray(data.get("mocap_frame_rate", 30.0))
     if fps.size != 1 or not np.issubdtype(fps.dtype, np.number) or not float(fps) > 0:
         raise UserError(f"mocap_frame_rate in {path} must be one positive number, got {fps!r}")
-    if "rest" in data and data["rest"].shape != (sk.NUM_JOINTS, 3):
-        raise UserError(f"rest in {path} must have shape ({sk.NUM_JOINTS}, 3), got {data['rest'].shape}; "
-                        f"drop it to use the default humanoid")
-    if "joints" in data and data["joints"].shape != (n, sk.NUM_JOINTS, 3):
-        raise UserError(f"joints in {path} must have shape (T, {sk.NUM_JOINTS}, 3) like trans, "
-                        f"got {data['joints'].shape}; drop it to compare against nothing")
+    for k, shape, fix in (("rest", (sk.NUM_JOINTS, 3), "drop it to use the default humanoid"),
+                          ("joints", (n, sk.NUM_JOINTS, 3), "drop it to compare against nothing")):
+        a = data.get(k)
+        if a is not None and (a.shape != shape or not np.issubdtype(a.dtype, np.number) or not np.all(np.isfinite(a))):
+            raise UserError(f"{k} in {path} must be finite numbers with shape {shape}, got {a.dtype} {a.shape}; {fix}")
     return data
 
 
