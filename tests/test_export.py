@@ -80,6 +80,12 @@ def test_bvh_read_by_bvhio_matches_the_played_joints(episode, exported, tmp_path
     joints_m = bvhio_joints(tmp_path / "cup.bvh", 1.0)[0] @ Y_UP
     assert np.linalg.norm(joints_m - played, axis=-1).max() < 1 * MM
     assert np.abs(bvhio_joints(tmp_path / "cup.bvh", 1.0)[0][:, 0, 1] - played[:, 0, 2]).max() < 1 * MM  # y is up
+    rows = np.array([ln.split(",")[3:] for ln in (tmp_path / "cup.objects.csv").read_text().splitlines()[2:]], float)
+    obj = played_motion(episode).object_qpos[:, 0]
+    np.testing.assert_allclose(rows[:, :3] @ Y_UP, obj[:, :3], atol=1e-6)  # metres, y up
+    rot = Rotation.from_quat(rows[:, 3:], scalar_first=True).as_matrix()
+    np.testing.assert_allclose(Y_UP.T @ rot @ Y_UP, Rotation.from_quat(obj[:, 3:], scalar_first=True).as_matrix(),
+                               atol=1e-5)
 
 
 def test_bvh_t_pose_is_zero_rotations_and_offsets_are_the_rest_bones():
@@ -90,9 +96,10 @@ def test_bvh_t_pose_is_zero_rotations_and_offsets_are_the_rest_bones():
     rows = text.split("Frame Time:")[1].splitlines()[1].split()
     np.testing.assert_allclose(np.array(rows[:3], float), rest[0], atol=1e-6)
     assert np.abs(np.array(rows[3:], float)).max() < 1e-9
-    offsets = [np.array(line.split()[1:], float) for line in text.splitlines() if line.strip().startswith("OFFSET")]
-    joint_offsets = [o for o, line in zip(offsets, [ln for ln in text.splitlines() if "OFFSET" in ln])]
-    assert len(file_order()) == sk.NUM_JOINTS and len(joint_offsets) > sk.NUM_JOINTS  # + end sites
+    offsets = [line for line in text.splitlines() if line.strip().startswith("OFFSET")]
+    leaves = [j for j in range(sk.NUM_JOINTS) if not sk.children(j)]  # feet, eyes, index1 / ring1: end sites
+    assert len(leaves) == 8 and len(offsets) == sk.NUM_JOINTS + len(leaves)
+    assert sorted(file_order()) == list(range(sk.NUM_JOINTS)) and text.count("JOINT ") == sk.NUM_JOINTS - 1
     left_knee = text.split("JOINT left_knee")[1].split("OFFSET")[1].split("\n")[0]
     np.testing.assert_allclose(np.array(left_knee.split(), float), rest[4] - rest[1], atol=1e-6)
 

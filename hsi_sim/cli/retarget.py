@@ -12,10 +12,14 @@ import argparse
 import json
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from hsi_sim.errors import UserError
+
+if TYPE_CHECKING:
+    from hsi_sim.humanoid.retarget import RetargetResult
 
 NAME = "retarget"
 HELP = "joints (.npy N x 28 x 3), a BVH clip or a SMPL-X-style .npz -> humanoid qpos (.npz)"
@@ -50,7 +54,7 @@ def load_joints(path: Path) -> np.ndarray:
         raise UserError(str(exc)) from exc
 
 
-def import_smplx(path: Path):
+def import_smplx(path: Path) -> tuple[RetargetResult, np.ndarray]:
     """A SMPL-X-style .npz as a RetargetResult at 30 fps (no fitting) and its target joints (the
     file's ``joints``, else the imported ones)."""
     from hsi_sim.export.smplx import from_smplx, load_smplx, resample_pose, unit_joints

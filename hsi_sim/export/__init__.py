@@ -11,17 +11,21 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from hsi_sim.export.pose import PlayedMotion, played_motion
+
+if TYPE_CHECKING:
+    from hsi_sim.scene.loader import Scene
 
 FORMATS = ("bvh", "glb", "smplx")
 
 __all__ = ["FORMATS", "PlayedMotion", "export_motion", "played_motion", "scene_qpos"]
 
 
-def scene_qpos(motion: PlayedMotion):
+def scene_qpos(motion: PlayedMotion) -> tuple[Scene, np.ndarray]:
     """The scene (loaded with the motion's body shape) and its full qpos (T, nq) per frame: the
     file's initial state, the humanoid's qpos and the recorded objects' poses put in."""
     from hsi_sim.humanoid.shape import BodyShape
