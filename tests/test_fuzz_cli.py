@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from hsi_sim.planner.planner import Planner
@@ -232,6 +232,7 @@ YAML_VALUES = ["abc", "-1", "1e400", "[]", "{}", "[1, 2]", "[nan, 0, 0]", "[.inf
 @budget(10)
 @given(key=st.sampled_from(["scene", "seed", "start", "steps", "goal", "video", "policy", "extra"]),
        value=st.sampled_from(YAML_VALUES), cut=st.one_of(st.none(), st.integers(0, len(YAML))))
+@example(key="scene", value="null", cut=None)  # found by the long run: `scene: null` was an internal error
 def test_run_takes_any_yaml(tiny, fresh, capsys, key, value, cut):
     text = YAML
     if key == "goal":

@@ -67,7 +67,7 @@ def read_episode_file(path: Path) -> dict:
     if start is not None and (not isinstance(start, list) or len(start) != 3):
         raise UserError(f"{path}: start must be [x, y, heading_degrees]")
     for key in ("scene", "policy"):
-        if spec.get(key) is not None and not isinstance(spec[key], str):
+        if (key == "scene" or spec.get(key) is not None) and (not isinstance(spec[key], str) or not spec[key].strip()):
             raise UserError(f"{path}: {key} must be a name or a path, got {spec[key]!r}")
     if not isinstance(spec.get("video", False), bool):
         raise UserError(f"{path}: video must be true or false, got {spec['video']!r}")
