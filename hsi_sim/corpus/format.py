@@ -15,12 +15,14 @@ from __future__ import annotations
 
 import json
 import os
+import zipfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from hsi_sim import skeleton as sk
+from hsi_sim.errors import InputError, MissingInput
 
 FORMAT_VERSION = 1
 FPS = 30.0
@@ -139,14 +141,21 @@ class Corpus:
         folder = Path(folder)
         index_path, arrays_path = folder / "index.json", folder / "arrays.npz"
         if not index_path.is_file() or not arrays_path.is_file():
-            raise FileNotFoundError(f"{folder} is not a corpus (needs index.json and arrays.npz); build one with hsi-sim corpus build")
-        index = json.loads(index_path.read_text())
-        if index.get("format_version") != FORMAT_VERSION:
-            raise ValueError(f"corpus {folder} has format {index.get('format_version')}, this version reads {FORMAT_VERSION}; "
-                             "rebuild it with hsi-sim corpus build")
-        with np.load(arrays_path, allow_pickle=False) as a:
-            joints, offsets = a["joints"], a["offsets"]
-            obj, counts = a["object_pose"], a["object_counts"]
+            raise MissingInput(f"{folder} is not a corpus (needs index.json and arrays.npz); build one with hsi-sim corpus build")
+        try:  # a damaged corpus is the user's file, named as such (errors.InputError is also a ValueError)
+            index = json.loads(index_path.read_text())
+            version = index.get("format_version") if isinstance(index, dict) else None
+            if version != FORMAT_VERSION:
+                raise InputError(f"corpus {folder} has format {version}, this version reads {FORMAT_VERSION}; "
+                                 "rebuild it with hsi-sim corpus build")
+            with np.load(arrays_path, allow_pickle=False) as a:
+                joints, offsets = a["joints"], a["offsets"]
+                obj, counts = a["object_pose"], a["object_counts"]
+        except (ValueError, KeyError, OSError, EOFError, zipfile.BadZipFile) as e:
+            if isinstance(e, InputError):
+                raise
+            raise InputError(f"corpus {folder} is damaged ({type(e).__name__}: {' '.join(str(e).split())[:120]}); "
+                             "rebuild it with hsi-sim corpus build") from None
         sequences, row = [], 0
         for i, meta in enumerate(index["sequences"]):
             seq_joints = joints[offsets[i]: offsets[i + 1]]

@@ -58,6 +58,7 @@ from hsi_sim.corpus.keyposes import (ANKLE_HEIGHT, ARM, ARM_BODIES, KEYS, LEG, O
                                      body_frame, breathe, ease, fit_pose, hand_rotation, key_pose, knee_poles,
                                      resample, rot_y, rotvec_deg, slerp, solve_arm, solve_leg, transition)
 from hsi_sim.corpus.proportions import normalized_pose
+from hsi_sim.errors import MissingInput
 from hsi_sim.mocap import load_clip
 from hsi_sim.paths import mocap_root
 from hsi_sim.rotations import matrix_to_quat, normalize, quat_to_matrix, rotation_angle, rotation_between
@@ -115,7 +116,7 @@ def _clip(rel: str, mirror: bool = False) -> Pose:
     """Clip ``rel`` (path under the mocap root) on the default humanoid, optionally mirrored left-right."""
     root = mocap_root()
     if root is None or not (root / rel).is_file():
-        raise FileNotFoundError(f"mocap clip {rel} not found (set HSI_SIM_MOCAP to the mocap folder)")
+        raise MissingInput(f"mocap clip {rel} not found (set HSI_SIM_MOCAP to the mocap folder)")
     joints = load_clip(root / rel)
     if mirror:
         joints = joints[:, list(sk.MIRROR)] * np.array([1.0, -1.0, 1.0])
@@ -129,7 +130,7 @@ def _takes(pattern: str) -> list[str]:
     root = mocap_root()
     files = sorted((root / "bandai-namco").glob(f"dataset-*/data/{pattern}")) if root else []
     if not files:
-        raise FileNotFoundError(f"no Bandai-Namco clip matches {pattern} under {root}")
+        raise MissingInput(f"no Bandai-Namco clip matches {pattern} under {root}")
     return [str(f.relative_to(root)) for f in files]
 
 
