@@ -106,3 +106,28 @@ def test_shape_from_real_clip_is_human_sized():
     assert 1.4 < res.humanoid.shape.height < 1.95
     assert res.mean_error_mm < 15.0
     assert isinstance(res.humanoid.shape, BodyShape)
+
+
+def test_weighted_normal_equations_match_the_weighted_jacobian(fk_motion, rng):
+    _, joints = fk_motion
+    j = joints[:3]
+    e = rng.normal(size=j.shape)
+    w = rng.uniform(0.5, 30.0, size=(3, 28))
+    h, g = normal_equations(j, e, w)
+    jac = position_jacobian(j)
+    big = np.repeat(w, 3, axis=1)[..., None]  # one weight per coordinate row of J
+    np.testing.assert_allclose(h, np.swapaxes(jac, 1, 2) @ (big * jac), atol=1e-9)
+    np.testing.assert_allclose(g, (np.swapaxes(jac, 1, 2) @ (big * e.reshape(3, -1, 1)))[..., 0], atol=1e-9)
+
+
+def test_weighting_a_joint_pulls_the_fit_onto_it(fk_motion, rng):
+    """Noisy targets: a weighted index knuckle ends much closer to its target than unweighted."""
+    _, joints = fk_motion
+    noisy = joints[:60] + rng.normal(scale=0.02, size=joints[:60].shape)
+    k = sk.INDEX["right_index1"]
+    plain = Retargeter().solve(noisy)
+    w = np.ones((60, 28))
+    w[:, k] = 30.0
+    weighted = Retargeter().solve(noisy, w, rounds=1)
+    err = lambda fit: np.linalg.norm(fit.joints[:, k] - noisy[:, k], axis=-1).mean()  # noqa: E731
+    assert err(weighted) < 0.5 * err(plain)

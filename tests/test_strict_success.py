@@ -10,11 +10,10 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from hsi_sim import skeleton as sk
-from hsi_sim.humanoid.retarget import Retargeter
 from hsi_sim.paths import policies_dir
 from hsi_sim.planner.stages import Stage
 from hsi_sim.rollout.engine import RolloutEngine, RolloutSettings, RolloutState, StageResult, start_pose
-from hsi_sim.rollout.finish import finish
+from hsi_sim.rollout.finish import finish, played_skeleton
 from hsi_sim.scene import load_scene
 
 FRAMES = 45
@@ -107,9 +106,10 @@ def test_played_hand_5cm_from_the_grasp_point_fails(living, standing):
     rest = living.make_data().qpos[living.object_qpos_index(["cup_0"])[0]]
     pose = start_pose(standing, grasp.pos[:2] - np.array([0.0, -0.5]), -np.pi / 2)
     frames = np.repeat(pose[None], FRAMES, axis=0)
-    finger = living.humanoid.joints_from_qpos(Retargeter(living.humanoid).solve(frames).qpos)[20, sk.INDEX["right_index1"]]
     stage = Stage("reach", "pick_up", "pick up the cup", target="cup_0", hand_goal=grasp.pos, hand="right",
                   anchor="grasp", anchor_site=grasp.name)
+    result = StageResult(stage, start=0, end=FRAMES, grasp_frame=20)
+    finger = played_skeleton(living, frames, [result])[1][20, sk.INDEX["right_index1"]]  # as finish() plays it
 
     def cup_at(offset):
         rot = Rotation.from_quat(rest[3:], scalar_first=True)

@@ -190,11 +190,11 @@ class StageJudge:
     def _reach(self, stage: dict, a: int, end: int, said: str) -> tuple[bool, str]:
         finger = FINGER[stage.get("hand") or "right"]
         target = stage.get("target")
-        if target in self.names:
+        obj = self.scene.index.objects.get(target) if target else None
+        if obj is not None and obj.dynamic:
             g = stage.get("grasp_frame")
             if g is None:
                 return False, f"no grasp ({said or 'the hand never closed on it'})"
-            obj = self.scene.object(target)
             m = self.scene.model
             site = next((x.site_id for x in obj.anchors if x.kind == "grasp"), None)
             local = m.site_pos[site] if site is not None and m.site_bodyid[site] == obj.body_id else np.zeros(3)

@@ -185,19 +185,20 @@ def worst_picture(out: Path, suite: str, count: int = 6) -> Path | None:
             q[:, scene.qpos_index] = ep.qpos
             if ep.object_names:
                 q[:, scene.object_qpos_index(ep.object_names)] = ep.object_qpos
-            label = f"{' / '.join(r['instructions'])}: {r.get('failed_stage')} {(r.get('reason') or '')[:60]}"
+            label = (f"{' / '.join(r['instructions'])}", f"{r.get('failed_stage')}: {r.get('reason') or r.get('error')}")
         else:
             with np.load(out / "tracks" / f"{r['id']}.{row}.npz") as z:
                 hq = z["qpos"].astype(np.float64)
             q = np.repeat(data.qpos[None], len(hq), axis=0)
             q[:, scene.qpos_index] = hq
-            label = (f"{r['text']}: pene_max {r['pene_max']:.2f}, {r['distance_m']:.2f} m off" if suite == "locomotion"
-                     else f"{r['text']}: {r['error_m']:.2f} m at the reach's end")
+            label = (r["text"], f"Pene_max {r['pene_max']:.2f}, {r['distance_m']:.2f} m from the goal" if suite == "locomotion"
+                     else f"{r['error_m']:.2f} m from the target where the reach ended")
         with TrajectoryRenderer(scene.model, 480, 360, camera=FollowCamera(), track_body="humanoid/pelvis",
                                 max_geom=40000, bounds=scene.index.bounds) as ren:
             img = ren.frame(q[min(r["key_frame"], len(q) - 1)], snap=True)
-        tiles.append(caption(img, f"{T.scene_key(r['scene'])}: {label}"[:80]))
+        top = np.full((18,) + img.shape[1:], 255, img.dtype)
+        tiles.append(caption(np.concatenate([top, caption(img, label[1][:80])]), f"{T.scene_key(r['scene'])}: {label[0]}"[:80]))
     while len(tiles) % 3:
-        tiles.append(np.zeros_like(tiles[0]))
+        tiles.append(np.full_like(tiles[0], 255))
     sheet = np.concatenate([np.concatenate(tiles[i: i + 3], axis=1) for i in range(0, len(tiles), 3)], axis=0)
     return write_png(sheet, out / f"worst_{suite}.png")

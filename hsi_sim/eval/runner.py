@@ -79,11 +79,11 @@ class Context:
         return self.scenes[ref]
 
 
-def _played(scene, joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    from hsi_sim.humanoid.retarget import Retargeter
+def _played(scene, state) -> tuple[np.ndarray, np.ndarray]:
+    from hsi_sim.rollout.finish import played_skeleton
 
-    fit = Retargeter(scene.humanoid).solve(np.asarray(joints))
-    return fit.qpos, scene.humanoid.joints_from_qpos(fit.qpos)
+    fit, played = played_skeleton(scene, np.stack(state.joints), state.stages)
+    return fit.qpos, played
 
 
 def _save_track(path: Path | None, qpos: np.ndarray) -> None:
@@ -106,7 +106,7 @@ def locomotion(ctx: Context, trial: dict, row: str, track: Path | None = None) -
     state = engine.begin(start_pose(policy.start_pose, np.array([x, y]), math.radians(h)))
     goal = np.asarray(trial["goal"])
     engine.run(state, [Stage("locomotion", "walk", trial["text"], pelvis_goal=goal, need_scene=need_scene)])
-    qpos, played = _played(scene, np.stack(state.joints))
+    qpos, played = _played(scene, state)
     sdf, _ = metrics.skin_distances(surface, scene.humanoid, qpos, scene.grid(), scene.index.bounds)
     pen = metrics.penetration(sdf)
     per_frame = np.maximum(-sdf, 0).sum(axis=1)
@@ -132,7 +132,7 @@ def reaching(ctx: Context, trial: dict, row: str, track: Path | None = None) -> 
     target = np.asarray(trial["target"])
     engine.run(state, [Stage("reach", "reach", trial["text"], hand_goal=target, hand=trial["hand"])])
     r = state.stages[0]
-    qpos, played = _played(scene, np.stack(state.joints))
+    qpos, played = _played(scene, state)
     finger = played[r.start:, FINGER[trial["hand"]]]
     d = np.linalg.norm(finger - target, axis=1)
     k = reach_end(finger, target, OUT_FPS)

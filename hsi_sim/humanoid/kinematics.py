@@ -48,8 +48,10 @@ def forward_kinematics(offsets: np.ndarray, root: np.ndarray, local: np.ndarray)
     return world, joints
 
 
-def normal_equations(joints: np.ndarray, residual: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Gauss-Newton terms J^T J (N, 69, 69) and J^T e (N, 69) of the 28 joint positions.
+def normal_equations(joints: np.ndarray, residual: np.ndarray,
+                     weights: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss-Newton terms J^T W J (N, 69, 69) and J^T W e (N, 69) of the 28 joint positions, W the
+    per-joint weights (N, 28) (all 1 when None; every sum below is then weighted by w_k).
 
     Unknowns: root translation (3), then a small world-frame rotation vector w_b (3) per body b,
     which turns body b's subtree about its origin and moves joint k by w_b x r_kb with
@@ -57,20 +59,23 @@ def normal_equations(joints: np.ndarray, residual: np.ndarray) -> tuple[np.ndarr
     (J^T J)_ab = tr(G_ab) I - G_ab^T, (J^T J)_t,b = -[sum_k r_kb]x, (J^T J)_tt = 28 I,
     (J^T e)_b = sum_k r_kb x e_k, (J^T e)_t = sum_k e_k. Built from these sums, never from J."""
     n, nb = joints.shape[0], sk.NUM_BODY_JOINTS
+    w = np.ones((n, sk.NUM_JOINTS)) if weights is None else np.broadcast_to(np.asarray(weights, np.float64),
+                                                                             (n, sk.NUM_JOINTS))
     r = (joints[:, :, None, :] - joints[:, None, :nb, :]) * ANCESTORS[None, :, :, None]  # (N, 28, 22, 3)
-    flat = r.reshape(n, sk.NUM_JOINTS, 3 * nb)
+    flat = r.reshape(n, sk.NUM_JOINTS, 3 * nb) * np.sqrt(w)[..., None]
     gram = (np.swapaxes(flat, 1, 2) @ flat).reshape(n, nb, 3, nb, 3).transpose(0, 1, 3, 2, 4)  # G_ab
     trace = np.trace(gram, axis1=-2, axis2=-1)
     rot = trace[..., None, None] * np.eye(3) - np.swapaxes(gram, -1, -2)  # (N, 22, 22, 3, 3)
     h = np.empty((n, 3 + 3 * nb, 3 + 3 * nb))
     h[:, 3:, 3:] = rot.transpose(0, 1, 3, 2, 4).reshape(n, 3 * nb, 3 * nb)
-    h[:, :3, :3] = sk.NUM_JOINTS * np.eye(3)
-    cross = -skew(r.sum(axis=1)).transpose(0, 2, 1, 3).reshape(n, 3, 3 * nb)  # (J^T J)_t,b
+    h[:, :3, :3] = w.sum(axis=1)[:, None, None] * np.eye(3)
+    cross = -skew((r * w[..., None, None]).sum(axis=1)).transpose(0, 2, 1, 3).reshape(n, 3, 3 * nb)  # (J^T W J)_t,b
     h[:, :3, 3:] = cross
     h[:, 3:, :3] = np.swapaxes(cross, 1, 2)
+    e = residual * w[..., None]
     g = np.empty((n, 3 + 3 * nb))
-    g[:, :3] = residual.sum(axis=1)
-    g[:, 3:] = np.cross(r, residual[:, :, None, :]).sum(axis=1).reshape(n, 3 * nb)
+    g[:, :3] = e.sum(axis=1)
+    g[:, 3:] = np.cross(r, e[:, :, None, :]).sum(axis=1).reshape(n, 3 * nb)
     return h, g
 
 

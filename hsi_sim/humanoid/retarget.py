@@ -235,18 +235,19 @@ class Retargeter:
 
     # -- step 3 -----------------------------------------------------------------------------
     def refine(self, targets: np.ndarray, root: np.ndarray, local: np.ndarray,
-               prior: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+               prior: float = 0.0, weights: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Damped least-squares iterations on joint positions, projected on the joint limits.
 
-        ``prior`` (m^2/rad^2) weighs a pull of every local rotation back to its starting value:
-        minimizes sum_k |p_k - x_k|^2 + prior * sum_b |log(L_b0^T L_b)|^2."""
+        ``prior`` (m^2/rad^2) weighs a pull of every local rotation back to its starting value;
+        ``weights`` (N, 28) weigh the joints (1 when None): minimizes
+        sum_k w_k |p_k - x_k|^2 + prior * sum_b |log(L_b0^T L_b)|^2."""
         n = targets.shape[0]
         start = local
         eye = self.damping * np.eye(3 + 3 * sk.NUM_BODY_JOINTS)
         eye[3:, 3:] += prior * np.eye(3 * sk.NUM_BODY_JOINTS)
         for _ in range(self.iterations):
             world, joints = forward_kinematics(self._offsets, root, local)
-            hess, grad = normal_equations(joints, targets - joints)
+            hess, grad = normal_equations(joints, targets - joints, weights)
             if prior > 0:
                 # a world rotation w_b changes only L_b (L_b <- L_b exp(R_b^T w_b)); the pull to L_b0
                 # is w_b = R_b log(L_b^T L_b0)
@@ -261,8 +262,12 @@ class Retargeter:
             local = clamp_angle(local, self.humanoid.limits[None, :])
         return root, local
 
-    def solve(self, targets: np.ndarray) -> RetargetResult:
-        """qpos for joint positions (N, 28, 3) (or one pose (28, 3)), with per-joint errors."""
+    def solve(self, targets: np.ndarray, weights: np.ndarray | None = None, rounds: int = 0) -> RetargetResult:
+        """qpos for joint positions (N, 28, 3) (or one pose (28, 3)), with per-joint errors.
+
+        ``weights`` (N, 28): how much each joint counts in the refinement (e.g. a hand that holds or
+        touches something, so the played hand is where the generated one is); ``rounds`` more
+        refinement passes after the first (each ``iterations`` steps)."""
         targets = sk.check_joints(targets, "joint targets")
         targets = targets.reshape(-1, sk.NUM_JOINTS, 3)
         root, local = self.initialize(targets)
@@ -271,7 +276,8 @@ class Retargeter:
         if sigma is None:
             sigma = min(self.MAX_SMOOTH_FRAMES, noise * self.FRAMES_PER_NOISE)
         local = smooth_rotations(local, sigma)
-        root, local = self.refine(targets, root, local, prior=(noise / self.PRIOR_RAD) ** 2)
+        for _ in range(1 + int(rounds)):
+            root, local = self.refine(targets, root, local, prior=(noise / self.PRIOR_RAD) ** 2, weights=weights)
         _, fitted = forward_kinematics(self._offsets, root, local)
         qpos = self.humanoid.pose_to_qpos(root, local)
         return RetargetResult(qpos, fitted, np.linalg.norm(fitted - targets, axis=-1), self.humanoid)

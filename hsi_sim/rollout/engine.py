@@ -17,12 +17,12 @@ between the 10 fps frames); the stage scheduler gives p(stage ends).
 
 Stage ends and success:
 - locomotion: the pelvis within ``arrive_m`` of the goal (the stage's own ``arrive_m`` when it is
-  tighter: walks to a grasp or place spot), or within 1.5 · that when p ≥ threshold, or within
-  the settings' ``arrive_m`` when the walk stopped (a window's pelvis moved < ``STALLED_M``, or
-  2 windows came no closer);
+  tighter: walks to a grasp or place spot), or within the settings' ``arrive_m`` (the strict
+  rule's tolerance) when p ≥ threshold or the walk stopped (a window's pelvis moved < ``STALLED_M``,
+  or 2 windows came no closer);
 - reach: a grasp — the hand's index knuckle at its closest to the grasp point, closer than
   ``grasp_m`` — then p ≥ threshold or one more window; the weld switches on at that frame (a reach
-  for furniture, no object: the closest approach closer than ``grasp_m``, the hand moving away);
+  for furniture, no object: the closest approach closer than ``touch_m``, the hand moving away);
 - release: the held object at its closest to the place point (closer than ``place_m``, and over
   the place surface, ``OVER_SURFACE_M`` inside its edges) — the
   weld switches off there and MuJoCo takes the object until it rests; then p ≥ threshold or one
@@ -82,7 +82,8 @@ SEAT_HEIGHTS = {"sit_down": 0.6, "lie_down": 0.65}  # pelvis height (m) from whi
 class RolloutSettings:
     seed: int = 0
     arrive_m: float = 0.3
-    grasp_m: float = 0.10
+    grasp_m: float = 0.03  # the generated knuckle this close to the grasp point welds (the strict rule's 3 cm)
+    touch_m: float = 0.06  # a reach without an object touches when the knuckle comes this close (the strict 6 cm)
     place_m: float = 0.12
     max_stage_s: float = 15.0
     guidance: bool = True
@@ -96,6 +97,7 @@ class RolloutSettings:
     # (GeneratorConfig.locomotion_goal "path"), else by the stage goal (see the docstring)
     reach_guidance: bool = True  # pull the predicted hand onto reach / release targets (guidance.ReachGuidance)
     seat_guidance: bool = True  # pull the sitting / lying body onto its pelvis goal (guidance.SeatGuidance)
+    seat_facing: bool = True  # ... and turn it to the anchor's facing (seated) / along its axis (lying)
     body_guidance: bool = True  # shift the standing body out of furniture (guidance.BodyGuidance)
     turn_first: bool = True  # turn on the spot before (and during) a walk whose way lies behind (RolloutEngine._turn)
     turn_guidance: bool = True  # TurnGuidance sets the amount and side of those turns (else the model alone turns)
@@ -191,6 +193,7 @@ class RolloutEngine:
         self.turn = TurnGuidance(g.mean.numpy(), g.std.numpy(), history=self.cfg.history, fps=self.cfg.fps)
         self.body = BodyGuidance(self.grid, scene.index.bounds, g.mean.numpy(), g.std.numpy(), history=self.cfg.history) \
             if settings.body_guidance and g.sampler.guide_steps > 0 else None
+        self._anchors = {a.name: a for a in scene.index.anchors}
         self.generator = torch.Generator().manual_seed(settings.seed)
         self.step = int(round(OUT_FPS / self.cfg.fps))
 
@@ -247,7 +250,10 @@ class RolloutEngine:
             reach = self.reach.frame(origin, yaw, self._hand_target(stage), stage.hand or "right")
         seat = None
         if self.seat is not None and stage.motion_type in SEAT_HEIGHTS and stage.pelvis_goal is not None:
-            seat = self.seat.frame(origin, yaw, stage.pelvis_goal, SEAT_HEIGHTS[stage.motion_type])
+            anchor = self._anchors.get(stage.anchor_site or "")
+            seat = self.seat.frame(origin, yaw, stage.pelvis_goal, SEAT_HEIGHTS[stage.motion_type],
+                                   None if anchor is None or not self.settings.seat_facing else anchor.facing,
+                                   "body" if stage.motion_type == "lie_down" else "heading")
         body = None
         if self.body is not None and stage.need_scene and stage.kind in BODY_GUIDED:
             body = self.body.frame(origin, yaw)
@@ -349,7 +355,7 @@ class RolloutEngine:
                     best_dist, best_k = dist, k
                 stalled = (float(np.linalg.norm(new10[-1, sk.PELVIS, :2] - new10[0, sk.PELVIS, :2])) < STALLED_M
                            or k - best_k >= 2)  # standing still, or 2 windows without getting closer
-                if dist < arrive or (end and dist < 1.5 * arrive) or (stalled and dist < s.arrive_m):
+                if dist < arrive or ((end or stalled) and dist < s.arrive_m):
                     res.success, res.reason = True, f"arrived ({dist:.2f} m from the goal)"
                     break
             elif stage.kind in ("reach", "release"):
@@ -445,7 +451,7 @@ class RolloutEngine:
             within = np.flatnonzero(d < REACHED_M)
             if res.reached_frame is None and len(within):
                 res.reached_frame = first + int(within[0])
-            event = res.closest_m < self.settings.grasp_m and d[-1] > res.closest_m + 0.01
+            event = res.closest_m < self.settings.touch_m and d[-1] > res.closest_m + 0.01
             state.object_poses.extend(poses)
             return event
         if stage.kind == "reach" and stage.target in tr.poses and tr.held is None and res.grasp_frame is None:

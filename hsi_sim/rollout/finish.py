@@ -14,6 +14,8 @@ import time
 
 import numpy as np
 
+from hsi_sim import skeleton as sk
+
 from hsi_sim.checks import metrics
 from hsi_sim.checks.success import StageJudge, judge_stages
 from hsi_sim.checks.trajectory import Trajectory, run_checks
@@ -29,14 +31,13 @@ def finish(scene: Scene, state: RolloutState, meta: dict, checks: bool = True, a
     t0 = time.perf_counter()
     n = min(len(state.joints), len(state.object_poses))
     joints = np.stack(state.joints[:n])
-    fit = Retargeter(scene.humanoid).solve(joints)
+    fit, played = played_skeleton(scene, joints, state.stages)
     t1 = time.perf_counter()
     moved = sorted({r.stage.target for r in state.stages if r.grasp_frame is not None and r.stage.target})
     obj = np.stack([[state.object_poses[t][m] for m in moved] for t in range(n)]) if moved else None
     stage = np.full(n, -1, np.int32)
     for k, r in enumerate(state.stages):
         stage[r.start + 1: min(r.end, n)] = k
-    played = scene.humanoid.joints_from_qpos(fit.qpos)
     judge = StageJudge(scene, played, fit.qpos, moved, obj, OUT_FPS)
     meta = dict(meta)
     meta["stages"] = judge_stages(judge, meta.get("stages", []), arrive_m)
@@ -64,6 +65,42 @@ def finish(scene: Scene, state: RolloutState, meta: dict, checks: bool = True, a
                                               "checks_s": round(t3 - t2, 3),
                                               "ik_mean_error_mm": round(fit.mean_error_mm, 3)})
     return ep
+
+
+CONTACT_WEIGHT, HOLD_WEIGHT, CONTACT_FRAMES = 30.0, 5.0, 6
+
+
+def played_skeleton(scene: Scene, joints: np.ndarray, stages: list):
+    """(retarget result, played joints (T, 28, 3)): generated joints (T, 28, 3) fitted by the
+    scene's humanoid with the contact hands weighted (:func:`hand_weights`, one extra refinement
+    round), and the forward kinematics of that qpos — the body MuJoCo plays."""
+    fit = Retargeter(scene.humanoid).solve(joints, hand_weights(stages, len(joints)), rounds=1)
+    return fit, scene.humanoid.joints_from_qpos(fit.qpos)
+
+
+def hand_weights(stages: list, frames: int) -> np.ndarray:
+    """IK joint weights (frames, 28): the hand's index knuckle counts ``CONTACT_WEIGHT`` times (its
+    wrist and ring knuckle a third as much) within ``CONTACT_FRAMES`` of a grasp, release or touch,
+    and the three ``HOLD_WEIGHT`` times while the hand holds an object, so that the played hand is
+    where the generated one grasps, carries and lets go (the strict grasp rule judges the played one)."""
+    w = np.ones((frames, sk.NUM_JOINTS))
+    grip = {}  # hand -> frame of its grasp
+    for r in stages:
+        hand = r.stage.hand or "right"
+        joints = [sk.INDEX[f"{hand}_index1"], sk.INDEX[f"{hand}_ring1"], sk.INDEX[f"{hand}_wrist"]]
+        if r.grasp_frame is not None:
+            grip[hand] = r.grasp_frame
+        if r.release_frame is not None and hand in grip:
+            w[grip.pop(hand): r.release_frame + 1, joints] = HOLD_WEIGHT
+        for f in (r.grasp_frame, r.release_frame, r.contact_frame):
+            if f is not None:
+                a, b = max(0, f - CONTACT_FRAMES), min(frames, f + CONTACT_FRAMES + 1)
+                w[a:b, joints[0]] = CONTACT_WEIGHT
+                w[a:b, joints[1:]] = np.maximum(w[a:b, joints[1:]], CONTACT_WEIGHT / 3)
+    for hand, g in grip.items():  # still held at the end
+        joints = [sk.INDEX[f"{hand}_index1"], sk.INDEX[f"{hand}_ring1"], sk.INDEX[f"{hand}_wrist"]]
+        w[g + CONTACT_FRAMES + 1:, joints] = HOLD_WEIGHT
+    return w
 
 
 def _is_library(scene: Scene) -> bool:

@@ -350,19 +350,31 @@ class SeatGuidance(_WindowEdit):
     The predicted body of frame k moves horizontally by w_k (g − p_k), p_k the pelvis (x, y), g the
     stage's pelvis goal (world, m), w_k = clip((h_up − h_k) / (h_up − h_down), 0, 1) from the pelvis
     height h_k (standing ``h_up`` 0.85 m, seated / lying ``h_down``): nothing while standing, the
-    pelvis onto the goal once down. Only when the prediction comes within ``radius`` of the goal."""
+    pelvis onto the goal once down. With a ``facing`` (the anchor's x axis, world rad) the frame also
+    turns about its pelvis's vertical axis by w_k · wrap(facing − ψ_k), ψ_k its heading when sitting
+    (``axis`` "heading") or the yaw of its pelvis→head axis when lying (``axis`` "body"): seated
+    facing the seat's front, lying along the bed. Only when the prediction comes within ``radius``
+    of the goal."""
 
     def __init__(self, mean: np.ndarray, std: np.ndarray, radius: float = 0.5, history: int = 2,
                  h_up: float = 0.85) -> None:
         super().__init__(mean, std)
         self.radius, self.history, self.h_up = float(radius), int(history), float(h_up)
-        self.target, self.h_down = None, 0.6
+        self.target, self.h_down, self.facing, self.axis = None, 0.6, None, "heading"
 
-    def frame(self, origin: np.ndarray, yaw: float, target: np.ndarray | None, h_down: float) -> "SeatGuidance":
-        self.h_down = float(h_down)
+    def frame(self, origin: np.ndarray, yaw: float, target: np.ndarray | None, h_down: float,
+              facing: float | None = None, axis: str = "heading") -> "SeatGuidance":
+        self.h_down, self.axis = float(h_down), axis
+        self.facing = None if facing is None else float(facing) - float(yaw)
         self.target = None if target is None else sk.to_frame(
             np.r_[np.asarray(target, np.float64)[:2], 0.0][None, None], np.asarray(origin, np.float64), float(yaw))[0, 0, :2]
         return self
+
+    def _yaw(self, frames: np.ndarray) -> np.ndarray:
+        if self.axis == "body":
+            d = frames[..., sk.INDEX["head"], :2] - frames[..., sk.PELVIS, :2]
+            return np.arctan2(d[..., 1], d[..., 0])
+        return sk.heading(frames)
 
     def __call__(self, x0: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
         if self.target is None:
@@ -373,5 +385,10 @@ class SeatGuidance(_WindowEdit):
         gap = self.target - pelvis[..., :2]
         weight = np.clip((self.h_up - pelvis[..., 2]) / (self.h_up - self.h_down), 0.0, 1.0)
         weight = np.where(np.linalg.norm(gap, axis=-1).min(axis=1, keepdims=True) <= self.radius, weight, 0.0)
+        if self.facing is not None:
+            frames = motion[:, self.history:]
+            turn = weight * ((self.facing - self._yaw(frames) + np.pi) % (2 * np.pi) - np.pi)
+            centre = np.concatenate([frames[..., sk.PELVIS:sk.PELVIS + 1, :2], np.zeros(frames.shape[:2] + (1, 1))], -1)
+            motion[:, self.history:] = np.einsum("bfij,bfkj->bfki", sk.yaw_matrix(turn), frames - centre) + centre
         motion[:, self.history:, :, :2] += (weight[..., None] * gap)[:, :, None, :]
         return self._x0(motion, x0)

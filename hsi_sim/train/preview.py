@@ -25,8 +25,11 @@ from hsi_sim.model.generator import MotionGenerator
 from hsi_sim.model.text import text_encoder
 
 
-def _conditions(ds: CorpusWindows, s: int, seg, frame: int, origin: np.ndarray, yaw: float, text: np.ndarray,
-                progress: int) -> dict[str, torch.Tensor]:
+def data_conditions(ds: CorpusWindows, s: int, seg, frame: int, origin: np.ndarray, yaw: float, text: np.ndarray,
+                    progress: int) -> dict[str, torch.Tensor]:
+    """A batch-1 condition dict for a window of sequence ``s`` / segment ``seg`` whose canonical frame
+    is (``origin``, ``yaw``): the segment's goals, the dual voxels there with the data's object poses
+    at source ``frame``, ``text`` (embedding) and ``progress``."""
     seq = ds.corpus.sequences[s]
     hand, has_hand, pelvis, has_pelvis = _goals(seg, origin, yaw)
     vox, adr = ds._scene(s)
@@ -66,7 +69,7 @@ def sample_motion_types(generator: MotionGenerator, corpus: Corpus | str | os.Pa
             origin, yaw = sk.canonical_transform(hist[None])
             origin, yaw = origin[0], float(yaw[0])
             start = int(frames[w * gen_frames])
-            cond = _conditions(ds, s, seg, start, origin, yaw, text, start + spec.first_generated - seg.start)
+            cond = data_conditions(ds, s, seg, start, origin, yaw, text, start + spec.first_generated - seg.start)
             window = generator.sample(sk.to_frame(hist[None], origin[None], np.array([yaw])), cond, g)[0]
             sample.append(sk.from_frame(window[None].astype(np.float64), origin[None], np.array([yaw]))[0, spec.history:])
         sample = np.concatenate(sample)

@@ -1,0 +1,80 @@
+"""`hsi-sim eval --suite all --trials 3`: real rollouts on the eval scenes, the tables written, a
+rerun resumes (nothing run twice), and the per-suite pictures exist."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from hsi_sim.cli.main import main
+from hsi_sim.eval import harness, realism, tables
+from hsi_sim.eval.runner import ROWS
+from hsi_sim.eval.trials import EPISODE_KINDS
+
+
+@pytest.fixture(scope="module")
+def evaluated(tmp_path_factory):
+    out = tmp_path_factory.mktemp("eval")
+    assert main(["eval", "--suite", "all", "--trials", "3", "--workers", "2", "--out", str(out)]) == 0
+    return out
+
+
+def test_tables_written(evaluated):
+    res = json.loads((evaluated / "results.json").read_text())
+    assert not res["partial"] and res["wall_s"] > 0
+    assert res["locomotion"]["runs"] == 3 * len(ROWS["locomotion"])
+    assert res["reaching"]["runs"] == 3 * len(ROWS["reaching"])
+    assert res["episodes"]["runs"] == 3 * len(EPISODE_KINDS) * len(ROWS["episodes"])
+    for row in ROWS["locomotion"]:
+        r = res["locomotion"][row]
+        assert r["trials"] + sum(res["locomotion"]["skipped"].values()) == 3
+        assert r["trials"] == 0 or 0.0 <= r["arrived"]["mean"] <= 1.0
+    for row in ROWS["episodes"]:
+        for kind in EPISODE_KINDS:
+            e = res["episodes"][row][kind]
+            assert e["trials"] == 0 or 0.0 <= e["success"]["mean"] <= 1.0
+    md = (evaluated / "results.md").read_text()
+    for title in ("Table 1: locomotion", "Table 2: reaching", "Table 3: interaction realism", "Episodes: strict success"):
+        assert title in md
+    assert "wall time" in md
+    assert (evaluated / "worst_episodes.png").is_file() and (evaluated / "worst_locomotion.png").is_file()
+
+
+def test_records_are_strict_and_resumable(evaluated, monkeypatch):
+    recs = [json.loads(p.read_text()) for p in (evaluated / "records" / "episodes").glob("*.json")]
+    for r in recs:
+        if r.get("skipped") or r.get("failed_stage") == "plan":
+            continue
+        for s in r["stages"]:
+            assert "engine_success" in s and s["reason"]  # the strict verdict beside the rollout's own
+        assert r["success"] == all(s["success"] for s in r["stages"]) or r["failed_stage"] is not None
+    ran = []
+    monkeypatch.setattr(harness, "_run", lambda job: ran.append(job) or (_ for _ in ()).throw(AssertionError("rerun")))
+    monkeypatch.setattr(realism, "evaluate", lambda *a, **k: {"rows": {}, "note": "skipped in the resume test"})
+    assert main(["eval", "--suite", "locomotion", "reaching", "episodes", "--trials", "3", "--no-pictures",
+                 "--out", str(evaluated)]) == 0
+    assert ran == []
+
+
+def test_stat_interval():
+    s = tables.stat([1.0, 2.0, 3.0, None])
+    assert s["n"] == 3 and s["mean"] == pytest.approx(2.0)
+    assert s["ci95"] == pytest.approx(1.96 * 1.0 / np.sqrt(3))
+    assert tables.stat([])["mean"] is None
+
+
+def test_fid_and_r_precision_separate_what_differs():
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(size=(400, 8)), rng.normal(size=(400, 8))
+    assert realism.fid(a, b) < 0.2 < realism.fid(a, b + 1.0)
+    text = np.eye(8)[np.arange(64) % 8]
+    group = np.arange(64) % 8
+    assert realism.r_precision(text + 0.01, text, group, rng)[0] == 1.0
+    assert realism.r_precision(rng.normal(size=(64, 8)), text, group, rng)[2] < 0.6
+
+
+def test_bad_counts_are_refused(tmp_path, capsys):
+    assert main(["eval", "--trials", "0", "--out", str(tmp_path / "x")]) == 2
+    assert "--trials 0" in capsys.readouterr().err
