@@ -59,6 +59,14 @@ def test_retarget_npy_round_trip(tmp_path, capsys, humanoid, fk_motion):
     assert data["qpos"].shape == (60, humanoid.nq) and data["error"].shape == (60, 28)
 
 
+def test_retarget_video(tmp_path, capsys, fk_motion):
+    _, joints = fk_motion
+    np.save(tmp_path / "j.npy", joints[:20])
+    code, out, _ = run_cli(capsys, "retarget", str(tmp_path / "j.npy"), "--out", str(tmp_path / "fit.npz"), "--video")
+    video = tmp_path / "fit.mp4"
+    assert code == 0 and json.loads(out)["video"] == str(video) and video.stat().st_size > 1000
+
+
 @pytest.mark.parametrize("content, words", [
     (np.zeros((10, 27, 3)), ["shape", "(..., 28, 3)"]),
     (np.full((4, 28, 3), np.nan), ["NaN"]),

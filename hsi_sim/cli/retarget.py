@@ -94,8 +94,24 @@ def run(args: argparse.Namespace) -> int:
                "max_error_mm": round(float(fit.error.max() * 1000), 3), "height_m": round(fit.humanoid.shape.height, 3),
                "out": str(out)}
     if args.video:
-        from hsi_sim.cli.demo import render_in_room
-
-        summary["video"] = str(render_in_room(fit, out.with_suffix(".mp4"))[0])
+        summary["video"] = str(render_in_room(fit, out.with_suffix(".mp4")))
     print(json.dumps(summary))
     return 0
+
+
+def render_in_room(fit: "RetargetResult", path: Path, width: int = 640, height: int = 480) -> Path:
+    """MP4 of a retargeting result in an empty room big enough for its path (side follow camera)."""
+    from tqdm import tqdm
+
+    from hsi_sim.humanoid.placement import scene_qpos_index
+    from hsi_sim.render.video import FollowCamera, TrajectoryRenderer, write_mp4
+    from hsi_sim.scene.room import HUMANOID_PREFIX, room_with_humanoid
+
+    reach = np.abs(fit.joints[..., :2]).max(axis=(0, 1))
+    model, _ = room_with_humanoid(fit.humanoid.shape, size=(max(6.0, 2.0 * reach[0] + 1.5), max(5.0, 2.0 * reach[1] + 1.5)))
+    qpos = np.repeat(model.qpos0[None], len(fit.qpos), axis=0)
+    qpos[:, scene_qpos_index(model, fit.humanoid, HUMANOID_PREFIX)] = fit.qpos
+    with TrajectoryRenderer(model, width, height, camera=FollowCamera(azimuth=-105.0),
+                            track_body=HUMANOID_PREFIX + "pelvis") as renderer:
+        video, _ = write_mp4(tqdm(renderer.frames(qpos), total=len(qpos), desc="render", unit="frame"), path)
+    return video

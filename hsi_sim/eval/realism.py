@@ -188,7 +188,7 @@ def train_evaluator(train_corpus: str | os.PathLike, seed: int = 0, progress: bo
     save_file({k: v.contiguous() for k, v in net.state_dict().items()}, tmp)
     os.replace(tmp, where / "evaluator.safetensors")
     (where / "evaluator.json").write_text(json.dumps({"corpus": str(folder), "clips": len(starts), "texts": len(texts),
-                                                      "steps": TRAIN_STEPS, "final_loss": float(loss)}, indent=1))
+                                                      "steps": TRAIN_STEPS, "final_loss": float(loss.detach())}, indent=1))
     return net
 
 
