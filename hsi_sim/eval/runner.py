@@ -152,6 +152,7 @@ def episode(ctx: Context, trial: dict, row: str, folder: Path | None = None) -> 
     from hsi_sim.planner.stages import CharacterState
     from hsi_sim.rollout.engine import RolloutEngine, start_pose
     from hsi_sim.rollout.finish import finish
+    from hsi_sim.rollout.session import Instruction, roll_out
 
     policy = ctx.load()
     scene, _, planner = ctx.scene(trial["scene"])
@@ -162,24 +163,10 @@ def episode(ctx: Context, trial: dict, row: str, folder: Path | None = None) -> 
     char = CharacterState(np.array([x, y]), math.radians(h))
     meta = {"scene": scene.name, "instructions": trial["instructions"], "seed": trial["seed"], "row": row,
             "plans": [], "interrupted": False}
-    for k, text in enumerate(trial["instructions"]):
-        try:
-            plan = planner.plan(text, char, None, object_poses=engine.objects.poses if k else None)
-        except UserError as e:
-            return {"success": False, "failed_stage": "plan", "reason": f"planner: {e}", "stages": [], "badness": 1e6}
-        meta["plans"].append(plan.as_json())
-        before = len(state.stages)
-        engine.run(state, plan.stages)
-        done = state.stages[before:]
-        if len(done) < len(plan.stages) or not all(r.success for r in done):
-            break
-        char = plan.final_state
-        last = state.joints[-1]
-        char.pelvis_xy, char.heading = last[sk.PELVIS, :2].copy(), float(sk.heading(last))
-    last = state.stages[-1] if state.stages else None
-    if last is not None and last.success and last.stage.kind != "locomotion" and \
-            len(meta["plans"]) == len(trial["instructions"]):
-        engine.hold(state, last, settings.hold_windows)
+    try:
+        roll_out(engine, planner, state, char, [Instruction(t) for t in trial["instructions"]], meta["plans"])
+    except UserError as e:
+        return {"success": False, "failed_stage": "plan", "reason": f"planner: {e}", "stages": [], "badness": 1e6}
     meta["stages"] = [r.as_json() for r in state.stages]
     ep = finish(scene, state, meta, checks=False, arrive_m=settings.arrive_m)
     if folder is not None:

@@ -72,9 +72,10 @@ CONTACT_WEIGHT, HOLD_WEIGHT, CONTACT_FRAMES = 30.0, 5.0, 6
 
 def played_skeleton(scene: Scene, joints: np.ndarray, stages: list):
     """(retarget result, played joints (T, 28, 3)): generated joints (T, 28, 3) fitted by the
-    scene's humanoid with the contact hands weighted (:func:`hand_weights`, one extra refinement
-    round), and the forward kinematics of that qpos — the body MuJoCo plays."""
-    fit = Retargeter(scene.humanoid).solve(joints, hand_weights(stages, len(joints)), rounds=1)
+    scene's humanoid with the contact hands weighted (:func:`hand_weights`; one extra refinement
+    round when there is a contact), and the forward kinematics of that qpos — the body MuJoCo plays."""
+    weights = hand_weights(stages, len(joints))
+    fit = Retargeter(scene.humanoid).solve(joints, weights, rounds=int(weights.max() > 1.0))
     return fit, scene.humanoid.joints_from_qpos(fit.qpos)
 
 

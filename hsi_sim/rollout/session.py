@@ -119,6 +119,30 @@ def _inputs(instructions: list[Instruction], start, seed, steps) -> tuple:
     return validate.start(start), seed, steps
 
 
+def roll_out(engine: RolloutEngine, planner, state, char: CharacterState, instructions: list[Instruction],
+             plans: list[dict], first_plan=None, on_stage=None) -> None:
+    """Plan each instruction from the state the one before left (posture, held object, where the
+    character stands) and run its stages into ``state``, appending each plan's JSON to ``plans``;
+    stop at the first failed stage (the rollout's own verdict). A last stage that is not a walk goes
+    on ``hold_windows`` more windows, so the episode ends settled in it. A planner refusal of a
+    later instruction raises its UserError (``state`` keeps what was done)."""
+    for k, ins in enumerate(instructions):
+        plan = first_plan if k == 0 and first_plan is not None else \
+            planner.plan(ins.text, char, ins.goal, object_poses=engine.objects.poses if k else None)
+        plans.append(plan.as_json())
+        before = len(state.stages)
+        engine.run(state, plan.stages, progress=on_stage)
+        done = state.stages[before:]
+        if len(done) < len(plan.stages) or not all(r.success for r in done):
+            break
+        char = plan.final_state
+        last = state.joints[-1]
+        char.pelvis_xy, char.heading = last[sk.PELVIS, :2].copy(), float(sk.heading(last))
+    last_stage = state.stages[-1] if state.stages else None
+    if last_stage is not None and last_stage.success and last_stage.stage.kind != "locomotion":
+        engine.hold(state, last_stage, engine.settings.hold_windows)
+
+
 def run_episode(scene_ref: str, instructions: list[Instruction], out: str | Path, policy: str | None = None,
                 start: tuple[float, float, float] | None = None, seed: int = 0, steps: int | None = None,
                 video: bool = False, settings: RolloutSettings | None = None, on_stage=None,
@@ -151,20 +175,7 @@ def run_episode(scene_ref: str, instructions: list[Instruction], out: str | Path
     t_gen = time.perf_counter()
     phase = None  # the phase a Ctrl-C stopped
     try:
-        for k, ins in enumerate(instructions):
-            plan = first_plan if k == 0 else planner.plan(ins.text, char, ins.goal, object_poses=engine.objects.poses)
-            meta["plans"].append(plan.as_json())
-            before = len(state.stages)
-            engine.run(state, plan.stages, progress=on_stage)
-            done = state.stages[before:]
-            if len(done) < len(plan.stages) or not all(r.success for r in done):
-                break
-            char = plan.final_state
-            last = state.joints[-1]
-            char.pelvis_xy, char.heading = last[sk.PELVIS, :2].copy(), float(sk.heading(last))
-        last_stage = state.stages[-1] if state.stages else None
-        if last_stage is not None and last_stage.success and last_stage.stage.kind != "locomotion":
-            engine.hold(state, last_stage, engine.settings.hold_windows)
+        roll_out(engine, planner, state, char, instructions, meta["plans"], first_plan, on_stage)
     except KeyboardInterrupt:
         phase = "generation"
     t_gen = time.perf_counter() - t_gen
