@@ -223,6 +223,16 @@ def test_failed_episode_exits_1_with_the_reason(tmp_path, capsys):
     assert meta(out)["success"] is False
 
 
+def test_a_later_refused_instruction_keeps_the_episode(tmp_path, capsys):
+    spec = tmp_path / "ep.yaml"
+    spec.write_text(f"scene: {SCENE}\nsteps:\n  - {WALK}\n  - sit on the piano\n")
+    code, _, err = cli(capsys, "run", spec, "--policy", default_policy(), "--no-checks", "--out", tmp_path / "ep")
+    line = one_line_error(err)
+    assert code == 2 and "instruction 2: no object like 'piano'" in line and "the episode up to it is saved" in line
+    m = meta(tmp_path / "ep")
+    assert m["refused"]["instruction"] == 2 and m["success"] is False and len(m["plans"]) == 1
+
+
 # -- scenes check -----------------------------------------------------------------------------------
 def test_scenes_check_reports_and_warns(tmp_path, capsys):
     good = write_room(tmp_path / "good.xml")

@@ -16,6 +16,10 @@ One interrupt-safe path from the inputs to the saved record, in phases:
    Ctrl-C, so episode.npz and episode.json always come from the same run;
 4. **video**: a Ctrl-C keeps the frames rendered so far and marks the record (``"video"``).
 
+A later instruction the planner refuses (its grounding depends on where the earlier ones left the
+character) ends the episode there: the record is saved (``"refused"``: which one, why) and the
+UserError raised names the folder.
+
 Files of an earlier episode in ``out`` (``overwrite``) are replaced, a stale episode.mp4 removed."""
 
 from __future__ import annotations
@@ -174,10 +178,14 @@ def run_episode(scene_ref: str, instructions: list[Instruction], out: str | Path
             "plans": [], "interrupted": False}
     t_gen = time.perf_counter()
     phase = None  # the phase a Ctrl-C stopped
+    refused = None  # a later instruction the planner refused: the episode up to it is still saved
     try:
         roll_out(engine, planner, state, char, instructions, meta["plans"], first_plan, on_stage)
     except KeyboardInterrupt:
         phase = "generation"
+    except UserError as e:
+        refused = e
+        meta["refused"] = {"instruction": len(meta["plans"]) + 1, "reason": str(e)}
     t_gen = time.perf_counter() - t_gen
     meta.update(stages=[r.as_json() for r in state.stages], interrupted=phase is not None)
     try:  # finish judges every stage and sets meta["success"]
@@ -202,6 +210,9 @@ def run_episode(scene_ref: str, instructions: list[Instruction], out: str | Path
         phase = "saving"  # the record is complete; the Ctrl-C came while it was written
     if phase is not None:
         raise Interrupted(phase, out)
+    if refused is not None:
+        raise UserError(f"instruction {meta['refused']['instruction']}: {refused}; the episode up to it is saved "
+                        f"in {out}") from None
     if video:
         counted: list[int] = []
         try:
