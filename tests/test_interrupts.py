@@ -137,3 +137,13 @@ def test_interrupt_during_video_marks_the_record(tmp_path, monkeypatch, capsys):
     assert m["interrupted"] is True and m["interrupted_during"] == "video"
     assert m["video"] == {"file": "episode.mp4", "frames": 5, "complete": False}
     assert (out / "episode.mp4").stat().st_size > 0 and no_partial_files(out)
+
+
+def test_interrupt_before_the_first_video_frame_leaves_no_video(tmp_path, monkeypatch, capsys):
+    import hsi_sim.render.video as video
+
+    monkeypatch.setattr(video, "caption", _stop)
+    out = tmp_path / "ep"
+    code, _, _ = cli(capsys, "rollout", "--scene", SCENE, "--instruction", WALK, "--no-checks", "--video", "--out", out)
+    assert code == 130 and meta(out)["video"] == {"file": None, "frames": 0, "complete": False}
+    assert not (out / "episode.mp4").exists() and no_partial_files(out)

@@ -203,6 +203,8 @@ def write_mp4(frames: Iterable[np.ndarray], path: str | os.PathLike, fps: float 
         writer.close()
         if count:
             os.replace(tmp, path)
+        else:
+            tmp.unlink(missing_ok=True)  # no frame: no video, and no half-written file left behind
         raise
     except BaseException:
         writer.close()
