@@ -287,7 +287,7 @@ def _bad(tmp_path, **arrays):
     ("nan", ["NaN"]),
     ("objects", ["object_qpos", "(T, K, 7)"]),
     ("rest", ["rest", "(28, 3)"]),
-    ("notnpz", ["not a readable .npz"]),
+    ("notnpz", ["not an .npz file"]),
 ])
 def test_trajectory_errors_are_one_line(tmp_path, scene, room_xml, case, words):
     good = np.tile(scene.humanoid.rest_qpos(), (5, 1))
@@ -310,6 +310,54 @@ def test_trajectory_errors_are_one_line(tmp_path, scene, room_xml, case, words):
         load_trajectory(path)
     msg = str(exc.value)
     assert "\n" not in msg and all(w in msg for w in words), msg
+
+
+@pytest.mark.parametrize("member", ["qpos.npy", "fps.npy", "notes.txt"])
+def test_a_member_that_is_not_an_array_is_a_user_error(tmp_path, capsys, scene, room_xml, member):
+    """numpy hands back raw bytes for a zip member that is not .npy; every reader (check, export,
+    the library) gets one line naming the file and the member, not an AttributeError."""
+    import io
+    import zipfile
+
+    from hsi_sim.export import played_motion
+
+    path = tmp_path / "z.npz"
+    arrays = {"scene": np.array(str(room_xml)), "qpos": np.tile(scene.humanoid.rest_qpos(), (3, 1))}
+    with zipfile.ZipFile(path, "w") as z:
+        for name, a in arrays.items():
+            if f"{name}.npy" != member:
+                npy = io.BytesIO()
+                np.save(npy, a)
+                z.writestr(f"{name}.npy", npy.getvalue())
+        z.writestr(member, "not an array")  # fps.npy: was an AttributeError (bytes have no .size)
+    for read in (load_trajectory, played_motion, run_checks):
+        with pytest.raises(UserError) as exc:
+            read(path)
+        msg = str(exc.value)
+        assert "\n" not in msg and str(path) in msg and f"{member!r}" in msg and "not a .npy array" in msg, msg
+    assert main(["check", str(path)]) == 2  # `hsi-sim check` has no guard of its own: load_trajectory's line
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("hsi-sim: error: ") and f"{member!r}" in err[0]
+
+
+def test_trajectory_file_that_is_not_an_npz(tmp_path):
+    junk = tmp_path / "junk.npz"
+    junk.write_bytes(np.random.default_rng(0).bytes(3000))
+    with pytest.raises(UserError, match="is not an .npz file") as exc:
+        load_trajectory(junk)
+    assert "pickle" not in str(exc.value)
+    head = tmp_path / "single.npz"
+    with open(head, "wb") as f:
+        np.save(f, np.zeros(3))
+    with pytest.raises(UserError, match="holds a single array"):
+        load_trajectory(head)
+    cut = tmp_path / "cut.npz"
+    np.savez(cut, scene=np.array("room"), qpos=np.zeros((2, 91)))
+    cut.write_bytes(cut.read_bytes()[:200])
+    with pytest.raises(UserError, match="is a damaged .npz"):
+        load_trajectory(cut)
+    with pytest.raises(UserError, match="is a folder"):
+        load_trajectory(tmp_path)
 
 
 def test_unknown_scene_and_object(tmp_path, scene, room_xml):

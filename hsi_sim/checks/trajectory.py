@@ -17,6 +17,7 @@ from __future__ import annotations
 import os
 import time
 import zipfile
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -112,24 +113,45 @@ def _string(arr: np.ndarray, key: str, where: Path) -> str:
     return str(arr.reshape(()))
 
 
+ZIP_MAGIC = (b"PK\x03\x04", b"PK\x05\x06")  # an .npz is a zip archive (an empty one: PK\x05\x06) of .npy members
+NPY_MAGIC = b"\x93NUMPY"
+
+
 def load_trajectory(path: str | os.PathLike) -> Trajectory:
-    """Read and validate a trajectory ``.npz``; UserError (one line) on any problem."""
+    """Read and validate a trajectory ``.npz``; UserError (one line) on any problem: not a file, not
+    a zip archive, a damaged one, a member that is not a ``.npy`` array (numpy would hand back its
+    raw bytes), a missing key, a wrong shape or value."""
     path = Path(path)
+    if path.is_dir():
+        raise UserError(f"{path} is a folder; give a trajectory .npz (an episode folder holds episode.npz)")
     if not path.is_file():
         raise UserError(f"trajectory file {path} not found")
-    hint = "write it with hsi_sim.checks.trajectory.save_trajectory"
+    hint = "write it with hsi_sim.checks.trajectory.save_trajectory (or numpy.savez)"
     try:
-        f = np.load(path, allow_pickle=False)
-        if not isinstance(f, np.lib.npyio.NpzFile):
-            raise UserError(f"{path} holds a single array, not a trajectory .npz; {hint}")
-        with f:
-            missing = [k for k in REQUIRED if k not in f.files]
-            if missing:
-                raise UserError(f"{path} is missing {', '.join(missing)}; a trajectory needs scene (name or MJCF path) "
-                                f"and qpos (T, {NQ})")
-            arrays = {k: f[k] for k in f.files}
-    except (ValueError, OSError, zipfile.BadZipFile, EOFError) as exc:
-        raise UserError(f"{path} is not a readable .npz without pickles ({' '.join(str(exc).split())}); {hint}") from exc
+        with open(path, "rb") as fh:
+            head = fh.read(len(NPY_MAGIC))
+    except OSError as e:
+        raise UserError(f"cannot read {path} ({e.strerror})") from None
+    if head == NPY_MAGIC:
+        raise UserError(f"{path} holds a single array, not a trajectory .npz; {hint}")
+    if head[:4] not in ZIP_MAGIC:  # numpy would try to unpickle it, and say so
+        raise UserError(f"{path} is not an .npz file (it does not start like a zip archive); {hint}")
+    try:
+        with np.load(path, allow_pickle=False) as f:
+            arrays = {}
+            for k in f.files:
+                a = f[k]
+                if not isinstance(a, np.ndarray):  # numpy's raw bytes of a member that is not .npy
+                    member = f"{k}.npy" if f"{k}.npy" in f.zip.namelist() else k
+                    raise UserError(f"{path} holds {member!r}, which is not a .npy array; {hint}")
+                arrays[k] = a
+    except (ValueError, OSError, zipfile.BadZipFile, EOFError, zlib.error, NotImplementedError, RuntimeError) as exc:
+        # RuntimeError: an encrypted member; NotImplementedError: a compression zipfile cannot read
+        raise UserError(f"{path} is a damaged .npz ({' '.join(str(exc).split())}); {hint}") from None
+    missing = [k for k in REQUIRED if k not in arrays]
+    if missing:
+        raise UserError(f"{path} is missing {', '.join(missing)}; a trajectory needs scene (name or MJCF path) "
+                        f"and qpos (T, {NQ})")
     names = arrays.get("object_names")
     if names is not None and (names.ndim != 1 or (names.size and names.dtype.kind != "U")):
         raise UserError(f"object_names in {path} must be a 1-d array of strings, "

@@ -6,10 +6,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import zipfile
 from pathlib import Path
-
-from hsi_sim.errors import UserError
 
 NAME = "check"
 HELP = "physical-plausibility report of a trajectory (.npz)"
@@ -55,38 +52,9 @@ def summary(report: dict) -> list[str]:
     return lines
 
 
-ZIP_MAGIC = b"PK\x03\x04"  # an .npz is a zip archive (an empty one: PK\x05\x06) of .npy members
-NPY_MAGIC = b"\x93NUMPY"
-
-
-def check_is_npz(path: Path) -> None:
-    """A UserError unless ``path`` is a file that starts like an .npz (numpy would try to unpickle
-    anything else, and say so)."""
-    try:
-        with open(path, "rb") as f:
-            head = f.read(4)
-    except FileNotFoundError:
-        raise UserError(f"trajectory file {path} not found") from None
-    except IsADirectoryError:
-        raise UserError(f"{path} is a folder; give a trajectory .npz (an episode folder holds episode.npz)") from None
-    except OSError as e:
-        raise UserError(f"cannot read {path} ({e.strerror})") from None
-    hint = "give a trajectory .npz written by numpy.savez or hsi_sim.checks.trajectory.save_trajectory"
-    if head not in (ZIP_MAGIC, b"PK\x05\x06"):
-        raise UserError(f"{path} is not an .npz file (it does not start like a zip archive); {hint}")
-    try:  # numpy hands back raw bytes for a member that is not an .npy array
-        with zipfile.ZipFile(path) as z:
-            odd = [i.filename for i in z.infolist() if not i.filename.endswith(".npy") or z.open(i).read(6) != NPY_MAGIC]
-    except (zipfile.BadZipFile, OSError, EOFError, ValueError, NotImplementedError, RuntimeError) as e:
-        raise UserError(f"{path} is a damaged zip archive ({' '.join(str(e).split())}); {hint}") from None
-    if odd:
-        raise UserError(f"{path} holds {odd[0]!r}, which is not a .npy array; {hint}")
-
-
 def run(args: argparse.Namespace) -> int:
     from hsi_sim.checks.trajectory import run_checks
 
-    check_is_npz(args.file)
     report = run_checks(args.file)
     if args.json:
         print(json.dumps(report))
