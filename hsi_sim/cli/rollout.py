@@ -62,13 +62,17 @@ def failure(meta: dict) -> str:
     return "not every planned stage ran"
 
 
-def episode_outcome(run_it, out: Path, video: bool) -> int:
+def episode_outcome(run_it, out: Path, video: bool, then=None) -> int:
     """Run ``run_it() -> Episode`` and report it: the summary and exit 0 on success, the reason
-    and exit 1 on failure, what is on disk and exit 130 on Ctrl-C."""
+    and exit 1 on failure, what is on disk and exit 130 on Ctrl-C (:class:`Interrupted`).
+    ``then(ep) -> lines``, when given, runs on every episode that ran, failed ones too, before the
+    verdict (the demo's video, pictures and exports); its lines follow the summary, and it raises
+    :class:`Interrupted` on a Ctrl-C of its own."""
     from hsi_sim.rollout.session import Interrupted
 
     try:
         ep = run_it()
+        more = then(ep) if then is not None else []
     except Interrupted as e:
         if e.saved is None:
             print(f"hsi-sim: interrupted during {e.phase}; nothing was written", file=sys.stderr)
@@ -79,6 +83,8 @@ def episode_outcome(run_it, out: Path, video: bool) -> int:
     print(summary(ep, out))
     if video:
         print(f"video     {out / 'episode.mp4'}")
+    for line in more:
+        print(line)
     if not ep.meta.get("success"):
         print(f"hsi-sim: the episode failed: {failure(ep.meta)}", file=sys.stderr)
         return 1
