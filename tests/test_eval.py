@@ -78,3 +78,21 @@ def test_fid_and_r_precision_separate_what_differs():
 def test_bad_counts_are_refused(tmp_path, capsys):
     assert main(["eval", "--trials", "0", "--out", str(tmp_path / "x")]) == 2
     assert "--trials 0" in capsys.readouterr().err
+
+
+def test_a_crashed_run_is_a_failure_not_a_lost_table():
+    crash = {"error": "RuntimeError: boom", "success": False, "badness": 1e9}
+    loc = tables.locomotion([{**crash, "row": "ours"}])
+    assert loc["ours"]["crashed"] == 1 and loc["ours"]["arrived"]["mean"] == 0.0
+    rea = tables.reaching([{**crash, "row": "model_alone"}])
+    assert rea["model_alone"]["success"]["mean"] == 0.0 and rea["model_alone"]["error_m"]["n"] == 0
+    ep = tables.episodes([{**crash, "row": "ours", "kind": "sit"}])
+    assert ep["ours"]["sit"]["success"]["mean"] == 0.0 and "crash: RuntimeError: boom" in ep["ours"]["sit"]["failures"]
+
+
+def test_records_of_another_policy_are_not_reused(tmp_path):
+    trial = {"suite": "locomotion", "id": "x", "scene": "bedroom_02", "seed": 0, "goal": [0, 0]}
+    a = harness.fingerprint(trial, "ours", None)
+    assert a == harness.fingerprint(dict(trial), "ours", None)
+    assert a != harness.fingerprint({**trial, "seed": 1}, "ours", None)
+    assert a != harness.fingerprint(trial, "no_guides", None)

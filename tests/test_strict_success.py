@@ -76,7 +76,7 @@ def test_sit_held_less_than_a_second_fails(living, standing):
     frames = _seated(standing, a, 0.0)
     frames[-10:, :, 2] += 0.3  # half standing again in the last third of a second
     _, r = _finish(living, frames, stage)
-    assert not r["success"] and "seated in 20/30 of the last frames" in r["reason"], r["reason"]
+    assert not r["success"] and "seated in 21/31 of the last frames" in r["reason"], r["reason"]
 
 
 def _lying(standing, anchor, axis_off_deg: float) -> np.ndarray:
@@ -140,3 +140,16 @@ def test_object_let_go_by_the_length_guard_fails(living, standing):
     r = ep.meta["stages"][0]
     assert r["released_by"] == "guard" and not r["success"] and not ep.meta["success"]
     assert r["reason"] == "let go by the length guard, not at the place"
+
+
+def test_reach_end_is_the_arms_apex_not_the_nearest_frame():
+    from hsi_sim.checks.success import reach_end
+
+    t = np.linspace(0.0, 1.0, 61)
+    out = np.sin(np.pi * t) * 0.6  # the hand goes out 0.6 m and comes back
+    finger = np.stack([out, np.zeros_like(t), np.full_like(t, 1.2)], axis=1)
+    finger[25:36, 0] = 0.6  # ... and rests at its apex for a third of a second
+    chest = np.zeros_like(finger) + [0.0, 0.0, 1.3]
+    k = reach_end(finger, chest, 60.0)
+    assert 25 <= k <= 35
+    assert reach_end(finger, chest, 60.0) == k  # no target in it: a target elsewhere changes nothing

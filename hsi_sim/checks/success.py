@@ -15,15 +15,18 @@ stage's ``reason``. Units: metres, degrees in the reasons; frames at the episode
 - lie down: at the last frame the pelvis within ``LIE_M`` of the lie anchor (3-D), the
   pelvis→head axis within ``FACING_DEG`` of the anchor's x axis (horizontal angle) and within
   ``LIE_TILT_DEG`` of horizontal, and no skin point deeper than ``LIE_DEPTH_M`` in the furniture;
-- stand up / get up: at the last frame the pelvis above ``STAND_Z_M`` and the pelvis→neck axis
-  within ``UPRIGHT_DEG`` of vertical;
+- stand up / get up: at the last frame the pelvis above ``STAND_Z_M``, the pelvis→neck axis
+  within ``UPRIGHT_DEG`` of vertical and both feet within ``FEET_Z_M`` of the floor (not standing
+  on the bed);
 - reach with a grasp: at the weld frame the played index knuckle within ``GRASP_M`` of the
   object's grasp point (the object's pose at that frame);
-- reach without a grasp (a touch): at the reach's end (:func:`reach_end`: where the hand comes to
-  rest nearest the target; the corpus's reach stages go on to stand back up, so the stage's last
-  frame comes after the hand withdrew) the played knuckle within ``TOUCH_M`` of the target;
-- release: the object let go inside the stage (never by the length guard), at rest, carried by
-  the named support, its centre over the place surface (the place anchor's box, ``OVER_EDGE_M``
+- reach without a grasp (a touch): at the reach's end (:func:`reach_end`: the apex of the arm,
+  where the knuckle is farthest from the chest while the hand is at rest — found without looking
+  at the target; the corpus's reach stages go on to stand back up, so the stage's last frame comes
+  after the hand withdrew) the played knuckle within ``TOUCH_M`` of the target;
+- release: the object let go inside the stage (never by the length guard), the played knuckle
+  within ``HAND_AT_OBJECT_M`` of the object's grasp site when it is let go (the object follows the
+  generated hand), the object at rest, carried by the named support, its centre over the place surface (the place anchor's box, ``OVER_EDGE_M``
   slack) and no lower than ``SINK_M`` under it, upright within ``UPRIGHT_DEG`` (its resting up axis
   against world z) unless its category has no up axis (:data:`NO_UP_AXIS`);
 - other interactions (drink, wave …): ended by the stage scheduler, not by the length guard.
@@ -44,6 +47,8 @@ STAND_Z_M = 0.8
 UPRIGHT_DEG = 30.0
 GRASP_M, TOUCH_M = 0.03, 0.06
 OVER_EDGE_M, SINK_M = 0.02, 0.03
+HAND_AT_OBJECT_M = 0.05
+FEET_Z_M = 0.15
 HOLD_SPEED = 0.25  # m/s: a hand slower than this has come to rest (reach_end)
 #: categories whose resting orientation does not matter (round or lying any way up)
 NO_UP_AXIS = frozenset({"apple", "orange", "pen", "banana", "toy", "pillow", "towel"})
@@ -55,14 +60,16 @@ def _angle_deg(a: float, b: float) -> float:
     return abs(float(np.rad2deg((a - b + np.pi) % (2 * np.pi) - np.pi)))
 
 
-def reach_end(finger: np.ndarray, target: np.ndarray, fps: float) -> int:
-    """Index (into ``finger`` (T, 3)) where a reach ends: the frame nearest ``target`` (3,) among
-    those where the finger moves slower than ``HOLD_SPEED`` m/s (the last frame if it never slows)."""
+def reach_end(finger: np.ndarray, chest: np.ndarray, fps: float) -> int:
+    """Index (into ``finger`` (T, 3)) where a reach ends: the apex of the arm, the frame where the
+    knuckle is farthest from the chest ``chest`` (T, 3) among those where it moves slower than
+    ``HOLD_SPEED`` m/s (among all frames if it never slows). The target plays no part in it."""
     finger = np.asarray(finger, np.float64)
-    d = np.linalg.norm(finger - target, axis=1)
+    reach = np.linalg.norm(finger - np.asarray(chest, np.float64), axis=1)
     speed = np.r_[np.inf, np.linalg.norm(np.diff(finger, axis=0), axis=1) * fps]
     still = np.flatnonzero(speed < HOLD_SPEED)
-    return int(still[np.argmin(d[still])]) if len(still) else len(finger) - 1
+    pool = still if len(still) else np.arange(len(finger))
+    return int(pool[np.argmax(reach[pool])])
 
 
 def grasp_point(local_site: np.ndarray, pose: np.ndarray) -> np.ndarray:
@@ -97,6 +104,12 @@ class StageJudge:
         n = len(self.played)
         end = min(int(stage["end_frame"]), n)
         return max(0, min(int(stage["start_frame"]), end - 1)), end
+
+    def _grasp_site(self, name: str) -> np.ndarray:
+        """The object's grasp site in its body frame (3,) (its origin without one)."""
+        obj, m = self.scene.object(name), self.scene.model
+        site = next((x.site_id for x in obj.anchors if x.kind == "grasp"), None)
+        return m.site_pos[site].copy() if site is not None and m.site_bodyid[site] == obj.body_id else np.zeros(3)
 
     def _min_skin_sdf(self, frame: int) -> float:
         from hsi_sim.checks.metrics import skin_distances
@@ -146,8 +159,8 @@ class StageJudge:
         if anchor is None:
             return False, "no sit anchor to judge against"
         seat = np.asarray(stage["pelvis_goal"] if stage.get("pelvis_goal") is not None else anchor.pos[:2])
-        n = int(round(SEATED_S * self.fps))
-        if end < n:
+        n = int(round(SEATED_S * self.fps)) + 1  # frames spanning SEATED_S
+        if end - int(stage["start_frame"]) < n:
             return False, f"seated for less than {SEATED_S:g} s"
         win = self.played[end - n: end]
         xy = np.linalg.norm(win[:, sk.PELVIS, :2] - seat, axis=1)
@@ -183,9 +196,11 @@ class StageJudge:
         h = float(pose[sk.PELVIS, 2])
         up = pose[sk.INDEX["neck"]] - pose[sk.PELVIS]
         lean = float(np.rad2deg(np.arctan2(np.linalg.norm(up[:2]), up[2])))
-        self.details = {"pelvis_height_m": h, "lean_deg": lean}
-        ok = h > STAND_Z_M and lean <= UPRIGHT_DEG
-        return ok, f"played pelvis {h:.2f} m high, torso {lean:.0f} deg from vertical (rule: > {STAND_Z_M} m, <= {UPRIGHT_DEG:.0f} deg)"
+        feet = float(pose[list(sk.ANKLES), 2].max())
+        self.details = {"pelvis_height_m": h, "lean_deg": lean, "feet_height_m": feet}
+        ok = h > STAND_Z_M and lean <= UPRIGHT_DEG and feet <= FEET_Z_M
+        return ok, (f"played pelvis {h:.2f} m high, torso {lean:.0f} deg from vertical, ankles up to {feet:.2f} m "
+                    f"(rule: > {STAND_Z_M} m, <= {UPRIGHT_DEG:.0f} deg, <= {FEET_Z_M} m)")
 
     def _reach(self, stage: dict, a: int, end: int, said: str) -> tuple[bool, str]:
         finger = FINGER[stage.get("hand") or "right"]
@@ -195,10 +210,7 @@ class StageJudge:
             g = stage.get("grasp_frame")
             if g is None:
                 return False, f"no grasp ({said or 'the hand never closed on it'})"
-            m = self.scene.model
-            site = next((x.site_id for x in obj.anchors if x.kind == "grasp"), None)
-            local = m.site_pos[site] if site is not None and m.site_bodyid[site] == obj.body_id else np.zeros(3)
-            point = grasp_point(local, self.objects[g, self.names.index(target)])
+            point = grasp_point(self._grasp_site(target), self.objects[g, self.names.index(target)])
             d = float(np.linalg.norm(self.played[g, finger] - point))
             self.details = {"grasp_error_m": d}
             return d <= GRASP_M, f"played index knuckle {d:.3f} m from the grasp point at the weld (rule: <= {GRASP_M} m)"
@@ -206,7 +218,7 @@ class StageJudge:
         if goal is None:
             return False, "a reach without a target"
         goal = np.asarray(goal, np.float64)
-        k = a + reach_end(self.played[a:end, finger], goal, self.fps)
+        k = a + reach_end(self.played[a:end, finger], self.played[a:end, sk.INDEX["spine3"]], self.fps)
         d = float(np.linalg.norm(self.played[k, finger] - goal))
         self.details = {"reach_error_m": d, "reach_end_frame": int(k)}
         return d <= TOUCH_M, f"played index knuckle {d:.3f} m from the target where the reach ended (rule: <= {TOUCH_M} m)"
@@ -220,8 +232,17 @@ class StageJudge:
         if not drop["came_to_rest"] or drop["fell_through"] or drop["flew_away"]:
             how = "fell through" if drop["fell_through"] else "flew away" if drop["flew_away"] else "never came to rest"
             return False, f"the object {how}"
+        target = stage.get("target")
+        if target in self.names:
+            f = min(int(stage["release_frame"]), len(self.played) - 1)
+            point = grasp_point(self._grasp_site(target), self.objects[f, self.names.index(target)])
+            gap = float(np.linalg.norm(self.played[f, FINGER[stage.get("hand") or "right"]] - point))
+            self.details["hand_to_object_m"] = gap
+            if gap > HAND_AT_OBJECT_M:
+                return False, (f"the played hand is {gap:.2f} m from the object when it is let go "
+                               f"(rule: <= {HAND_AT_OBJECT_M} m)")
         support = stage.get("support")
-        if support is None or not (drop["support"] or "").startswith(support):
+        if support is None or drop["support"] != support:
             return False, f"the object rests on {drop['support']}, not on {support}"
         anchor = self._anchor(stage, "place")
         pose = np.asarray(drop["qpos"], np.float64)

@@ -44,8 +44,31 @@ def _run(job: tuple[dict, str, str]) -> tuple[str, dict]:
     except Exception as e:  # noqa: BLE001 - a crash in one run is a recorded failure, not a lost evaluation
         rec = {"error": f"{type(e).__name__}: {e}", "success": False, "badness": 1e9}
     rec.update(row=row, id=trial["id"], scene=trial["scene"], seed=trial["seed"], wall_s=round(time.perf_counter() - t0, 2),
+               fingerprint=fingerprint(trial, row, _CTX.policy_ref),
                **{k: trial[k] for k in ("kind", "instructions", "text") if k in trial})
     return key, rec
+
+
+def fingerprint(trial: dict, row: str, policy: str | None) -> str:
+    """What a record was made from: the trial, the row, the policy's weights (path, size, mtime) —
+    a rerun reuses a record only when this matches (another policy or seed runs afresh)."""
+    import hashlib
+
+    from hsi_sim.rollout.policy import resolve_policy
+
+    h = hashlib.sha256(json.dumps({k: v for k, v in trial.items() if k != "id"}, sort_keys=True).encode())
+    h.update(row.encode())
+    for f in sorted(Path(resolve_policy(policy)).glob("*.safetensors")):
+        st = f.stat()
+        h.update(f"{f.name} {st.st_size} {st.st_mtime_ns}".encode())
+    return h.hexdigest()[:16]
+
+
+def _done(path: Path, want: str) -> bool:
+    try:
+        return json.loads(path.read_text()).get("fingerprint") == want
+    except (OSError, ValueError):
+        return False
 
 
 def _record_path(out: Path, suite: str, key: str) -> Path:
@@ -82,14 +105,15 @@ def evaluate(suites: list[str], out: str | Path, policy: str | None = None, scen
     refs = T.resolve_scenes(list(scenes))
     drawn = draw(suites, refs, trials, seeds, seed)
     atomic_write(out / "trials.json", lambda tmp: Path(tmp).write_text(json.dumps(drawn, indent=1)))
-    jobs, done = [], 0
+    jobs, done, wanted = [], 0, {}
     for t in drawn:
         for row in ROWS[t["suite"]]:
             path = _record_path(out, t["suite"], f"{t['id']}.{row}")
-            if path.is_file():
-                done += 1
-            elif t.get("skipped"):
+            wanted[f"{t['id']}.{row}"] = None if t.get("skipped") else fingerprint(t, row, policy_dir)
+            if t.get("skipped"):
                 _write(path, {**t, "row": row})
+                done += 1
+            elif _done(path, wanted[f"{t['id']}.{row}"]):
                 done += 1
             else:
                 jobs.append((t, row, str(out)))
@@ -101,11 +125,14 @@ def evaluate(suites: list[str], out: str | Path, policy: str | None = None, scen
         if "interaction" in suites:
             from hsi_sim.eval import realism
 
-            results["interaction"] = realism.evaluate(policy_dir, out, corpus=corpus, train_corpus=train_corpus,
-                                                      ablations=ablations or {}, windows=max(200, 40 * trials))
+            try:
+                results["interaction"] = realism.evaluate(policy_dir, out, corpus=corpus, train_corpus=train_corpus,
+                                                          ablations=ablations or {}, windows=max(200, 40 * trials))
+            except Exception as e:  # noqa: BLE001 - the other tables are still written; the reason is in this one
+                results["interaction"] = {"rows": {}, "note": f"not measured: {type(e).__name__}: {e}"}
     except KeyboardInterrupt:
         partial = True
-    results.update(_aggregate(out, [s for s in suites if s in tables.AGGREGATE], drawn))
+    results.update(_aggregate(out, [s for s in suites if s in tables.AGGREGATE], wanted))
     results.update(partial=partial, wall_s=round(time.time() - t0, 1))
     atomic_write(out / "results.json", lambda tmp: Path(tmp).write_text(json.dumps(results, indent=1)))
     atomic_write(out / "results.md", lambda tmp: Path(tmp).write_text(tables.markdown(results)))
@@ -150,14 +177,16 @@ def _run_jobs(jobs: list, done: int, workers: int, policy: str, out: Path) -> No
         bar.close()
 
 
-def _aggregate(out: Path, suites: list[str], drawn: list[dict]) -> dict:
-    ids = {t["id"] for t in drawn}
+def _aggregate(out: Path, suites: list[str], wanted: dict) -> dict:
+    """The tables of the records this evaluation asked for (``wanted``: record key -> fingerprint,
+    None for a skipped trial); a stale record from another policy or draw is not counted."""
     res = {}
     for suite in suites:
         recs = []
         for p in sorted((out / "records" / suite).glob("*.json")):
             r = json.loads(p.read_text())
-            if r.get("id") in ids:
+            key = p.name[: -len(".json")]
+            if key in wanted and (r.get("skipped") or r.get("fingerprint") == wanted[key]):
                 recs.append(r)
         res[suite] = tables.AGGREGATE[suite](recs)
         res[suite]["runs"] = len(recs)

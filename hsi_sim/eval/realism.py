@@ -11,14 +11,17 @@ start; a clip is canonicalized by its first 2 frames (``skeleton.canonical_trans
   positions and velocities and an MLP over the MiniLM text embedding, both to ``FEATURE_DIM``
   unit vectors, trained contrastively (symmetric InfoNCE, temperature ``TAU``; items of the same
   text are not negatives of each other) on the *train* corpus's real clips (starts every 0.5 s
-  inside each segment, any of its paraphrases). Cached under ``<cache>/evaluator/<key>``
+  inside each segment, any of its paraphrases; two items are not negatives of each other when
+  they share the segment's text or the sampled paraphrase). Cached under ``<cache>/evaluator/<key>``
   (safetensors + JSON; key: the train corpus's files and the evaluator's settings).
 - **Metrics** on the features: FID between real and generated clips; Diversity = mean distance of
-  ``DIVERSITY_PAIRS`` random pairs; MultiModality = mean distance between ``MM_SAMPLES`` samples
-  of the same clip (``MM_CLIPS`` clips); R-precision top-1/2/3 = how often a clip's own text is
+  ``DIVERSITY_PAIRS`` random pairs of distinct clips; MultiModality = mean distance over all pairs
+  of ``MM_SAMPLES`` samples of the same clip (``MM_CLIPS`` clips; Guo et al. draw 10 pairs per
+  text instead); R-precision top-1/2/3 = how often a clip's own text is
   among the nearest 1/2/3 of itself and 31 texts of other clips. Each figure is the mean ±
   1.96σ/√reps over ``reps`` generations with different seeds. The real row's FID compares two
-  random halves of the real clips (the sampling floor of this many clips).
+  random halves of the real clips (the sampling floor, of half as many clips per side as the
+  other rows, so a little higher than theirs would be).
 """
 
 from __future__ import annotations
@@ -41,7 +44,7 @@ FEATURE_DIM = 64
 TAU = 0.07
 TRAIN_STEPS, BATCH = 1500, 256
 DIVERSITY_PAIRS, MM_CLIPS, MM_SAMPLES, R_POOL = 300, 30, 10, 32
-EVALUATOR_VERSION = 1
+EVALUATOR_VERSION = 2
 
 
 # -- clips ---------------------------------------------------------------------------------------
@@ -174,7 +177,7 @@ def train_evaluator(train_corpus: str | os.PathLike, seed: int = 0, progress: bo
         m, e = net.encode_motion(x[rows]), net.encode_text(emb[t])
         logits = m @ e.T / TAU
         g = torch.from_numpy(group[rows])
-        same = (g[:, None] == g[None, :]) & ~torch.eye(len(rows), dtype=torch.bool)
+        same = ((g[:, None] == g[None, :]) | (t[:, None] == t[None, :])) & ~torch.eye(len(rows), dtype=torch.bool)
         logits = logits.masked_fill(same, -1e4)  # the same text is not a negative
         target = torch.arange(len(rows))
         loss = 0.5 * (nn.functional.cross_entropy(logits, target) + nn.functional.cross_entropy(logits.T, target))
@@ -196,14 +199,17 @@ def train_evaluator(train_corpus: str | os.PathLike, seed: int = 0, progress: bo
 def fid(a: np.ndarray, b: np.ndarray) -> float:
     """Fréchet distance of Gaussians fitted to features a (N, D) and b (M, D)."""
     mu1, mu2 = a.mean(0), b.mean(0)
-    s1, s2 = np.cov(a, rowvar=False), np.cov(b, rowvar=False)
+    eps = 1e-6 * np.eye(a.shape[1])  # keeps sqrtm defined for a near-singular covariance
+    s1, s2 = np.cov(a, rowvar=False) + eps, np.cov(b, rowvar=False) + eps
     root = linalg.sqrtm(s1 @ s2)
     root = root.real if np.iscomplexobj(root) else root
     return float(((mu1 - mu2) ** 2).sum() + np.trace(s1 + s2 - 2.0 * root))
 
 
 def diversity(f: np.ndarray, rng: np.random.Generator, pairs: int = DIVERSITY_PAIRS) -> float:
-    i, j = rng.integers(len(f), size=pairs), rng.integers(len(f), size=pairs)
+    """Mean feature distance of ``pairs`` random pairs of distinct items."""
+    i = rng.integers(len(f), size=pairs)
+    j = (i + rng.integers(1, len(f), size=pairs)) % len(f)
     return float(np.linalg.norm(f[i] - f[j], axis=1).mean())
 
 
@@ -216,6 +222,15 @@ def r_precision(motion: np.ndarray, text: np.ndarray, group: np.ndarray, rng: np
         rank = int(np.argsort(np.linalg.norm(text[pool] - motion[i], axis=1)).tolist().index(0))
         hits += rank < np.arange(1, 4)
     return (hits / len(motion)).tolist()
+
+
+def _budget(folder: str | os.PathLike) -> str:
+    """The training budget a generator's checkpoint records ("N steps, H h")."""
+    try:
+        info = json.loads((Path(folder) / "generator.json").read_text()).get("info", {})
+        return f"{info['step']} steps, {info['seconds'] / 3600:.2f} h"
+    except (OSError, ValueError, KeyError):
+        return "budget unknown"
 
 
 def _summary(values: list) -> dict:
@@ -264,7 +279,8 @@ def evaluate(policy: str, out: Path, corpus: str | None = None, train_corpus: st
                     "r_precision": [_summary([v]) for v in r_precision(real, text_f, group, np.random.default_rng(seed))]}
     policies = {"ours": (policy, "the policy, model alone (no guides)")}
     for name, folder in (ablations or {}).items():
-        policies[name] = (folder, "ablation: " + name.replace("_", " "))
+        policies[name] = (folder, f"ablation: {name.replace('_', ' ')} ({_budget(folder)})")
+    policies["ours"] = (policy, f"the policy, model alone (no guides) ({_budget(policy)})")
     mm = [i for i in rng.permutation(len(starts))[:MM_CLIPS]]
     for name, (folder, what) in tqdm(policies.items(), desc="realism", unit="policy"):
         gen = MotionGenerator.load(folder)

@@ -13,7 +13,7 @@ time used = first frame within ``REACHED_M`` from the stage's start, success wit
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -29,12 +29,12 @@ REACHED_M, REACH_OK_M = 0.20, 0.06
 ROWS: dict[str, dict[str, str]] = {
     "locomotion": {"ours": "the rollout as shipped (planner path, guides)",
                    "no_guides": "ours with every guide off (the model alone on the planner's path)",
-                   "straight_line": "scene-blind baseline: no path, the goal straight ahead, scene token zeroed",
-                   "scene_zeroed": "ours with the scene token zeroed (path kept): what the voxels add"},
+                   "straight_line": "scene-blind baseline: no path, the goal straight ahead, scene token zeroed, no guides",
+                   "scene_zeroed": "ours with the scene token zeroed (path and guides kept): what the voxels add"},
     "reaching": {"model_alone": "the model alone (no guides): the headline",
                  "guided": "with the rollout's guides (reach guidance pulls the hand onto the target)"},
     "episodes": {"ours": "the rollout as shipped",
-                 "no_guides": "every guide off (the model alone)",
+                 "no_guides": "every guide off (the model alone; a seated hold still keeps the lowest of 4 samples)",
                  "rule_ends": "stages end by distance / time rules instead of the learned scheduler"},
 }
 
@@ -45,9 +45,9 @@ def row_settings(row: str, seed: int) -> tuple[RolloutSettings, bool]:
     if row in ("no_guides", "model_alone"):
         return s.without_guides(), True
     if row == "straight_line":
-        return RolloutSettings(seed=seed, straight_line=True), False
+        return replace(s.without_guides(), straight_line=True, scene_token=False), True
     if row == "scene_zeroed":
-        return s, False
+        return replace(s, scene_token=False), True
     if row == "rule_ends":
         return RolloutSettings(seed=seed, stage_end="rules"), True
     return s, True
@@ -135,7 +135,7 @@ def reaching(ctx: Context, trial: dict, row: str, track: Path | None = None) -> 
     qpos, played = _played(scene, state)
     finger = played[r.start:, FINGER[trial["hand"]]]
     d = np.linalg.norm(finger - target, axis=1)
-    k = reach_end(finger, target, OUT_FPS)
+    k = reach_end(finger, played[r.start:, sk.INDEX["spine3"]], OUT_FPS)
     within = np.flatnonzero(d <= REACHED_M)
     _save_track(track, qpos)
     return {"error_m": float(d[k]), "success": bool(d[k] <= REACH_OK_M),

@@ -1,7 +1,9 @@
 """Records -> the tables: mean ± 1.96σ/√n per metric, per suite and row (results.json, results.md).
 
 σ is the sample standard deviation (ddof 1; 0 for n = 1); a fraction's interval uses the same
-formula on its 0/1 values. Skipped trials are counted with their reasons, never averaged in."""
+formula on its 0/1 values. Skipped trials are counted with their reasons, never averaged in; a
+run that crashed (its record has ``error``) counts as a failure in every fraction, is left out of
+the continuous means, and is counted per row (``crashed``)."""
 
 from __future__ import annotations
 
@@ -26,6 +28,13 @@ def _median(values) -> float | None:
     return float(np.median(v)) if v else None
 
 
+def _rows(records: list[dict], row: str, **match) -> tuple[list[dict], list[dict]]:
+    """(finished runs, crashed runs) of one row (and kind)."""
+    rs = [r for r in records if r.get("row") == row and not r.get("skipped")
+          and all(r.get(k) == v for k, v in match.items())]
+    return [r for r in rs if "error" not in r], [r for r in rs if "error" in r]
+
+
 def _skips(records: list[dict]) -> dict:
     return dict(Counter(r["skipped"] for r in records if r.get("skipped")))
 
@@ -33,10 +42,11 @@ def _skips(records: list[dict]) -> dict:
 def locomotion(records: list[dict]) -> dict:
     out = {}
     for row in ROWS["locomotion"]:
-        rs = [r for r in records if r.get("row") == row and not r.get("skipped")]
+        rs, bad = _rows(records, row)
         out[row] = {"pene_scene_pct": stat([100 * r["pene_scene"] for r in rs]), "pene_mean": stat([r["pene_mean"] for r in rs]),
                     "pene_max": stat([r["pene_max"] for r in rs]), "foot_sliding_cm": stat([r["foot_sliding_cm"] for r in rs]),
-                    "arrived": stat([float(r["arrived"]) for r in rs]), "trials": len(rs)}
+                    "arrived": stat([float(r["arrived"]) for r in rs] + [0.0] * len(bad)), "trials": len(rs) + len(bad),
+                    "crashed": len(bad)}
     out["skipped"] = _skips([r for r in records if r.get("row") in (None, "ours")])
     return out
 
@@ -44,12 +54,13 @@ def locomotion(records: list[dict]) -> dict:
 def reaching(records: list[dict]) -> dict:
     out = {}
     for row in ROWS["reaching"]:
-        rs = [r for r in records if r.get("row") == row and not r.get("skipped")]
+        rs, bad = _rows(records, row)
         out[row] = {"error_m": stat([r["error_m"] for r in rs]), "median_error_m": _median([r["error_m"] for r in rs]),
-                    "time_s": stat([r["time_s"] for r in rs]), "success": stat([float(r["success"]) for r in rs]),
-                    "reached": stat([float(r["time_s"] is not None) for r in rs]),
+                    "time_s": stat([r["time_s"] for r in rs]),
+                    "success": stat([float(r["success"]) for r in rs] + [0.0] * len(bad)),
+                    "reached": stat([float(r["time_s"] is not None) for r in rs] + [0.0] * len(bad)),
                     "last_frame_error_m": stat([r["last_frame_error_m"] for r in rs]),
-                    "closest_m": stat([r["closest_m"] for r in rs]), "trials": len(rs)}
+                    "closest_m": stat([r["closest_m"] for r in rs]), "trials": len(rs) + len(bad), "crashed": len(bad)}
     out["skipped"] = _skips([r for r in records if r.get("row") in (None, "model_alone")])
     return out
 
@@ -65,10 +76,11 @@ def episodes(records: list[dict]) -> dict:
     for row in ROWS["episodes"]:
         per = {}
         for kind in kinds:
-            rs = [r for r in records if r.get("row") == row and r.get("kind") == kind and not r.get("skipped")]
+            rs, bad = _rows(records, row, kind=kind)
             fails = Counter(f"{r['failed_stage']}: {_short(r['reason'])}" for r in rs if not r["success"])
-            entry = {"success": stat([float(r["success"]) for r in rs]), "trials": len(rs),
-                     "failures": dict(fails.most_common(4))}
+            fails.update(f"crash: {_short(r['error'])}" for r in bad)
+            entry = {"success": stat([float(r["success"]) for r in rs] + [0.0] * len(bad)), "trials": len(rs) + len(bad),
+                     "crashed": len(bad), "failures": dict(fails.most_common())}
             if kind in ("sit", "multi_step", "get_up"):
                 entry["median_sit_facing_deg"] = _median(_stage_figure(rs, "sit_down", "facing_deg"))
             if kind == "get_up":
@@ -147,7 +159,7 @@ def markdown(results: dict) -> str:
                   "|---|" + "---|" * len(ROWS["episodes"]) + "---|"]
         for kind in kinds:
             cells = [f"{_f(t[row][kind]['success'], 2)} (n {t[row][kind]['trials']})" for row in ROWS["episodes"]]
-            fails = "; ".join(f"{k} ×{v}" for k, v in t["ours"][kind]["failures"].items()) or "—"
+            fails = "; ".join(f"{k} ×{v}" for k, v in list(t["ours"][kind]["failures"].items())[:4]) or "—"
             lines.append(f"| {kind} | " + " | ".join(cells) + f" | {fails} |")
         lines.append("")
         for row in ROWS["episodes"]:

@@ -151,7 +151,7 @@ def reaching_trials(scenes: list[str], total: int, seed: int) -> list[dict]:
                 continue
             to = math.atan2(p[1] - a[1], p[0] - a[0])
             heading = to + float(rng.uniform(-np.pi / 2, np.pi / 2))
-            side = np.array([-math.sin(to), math.cos(to)]) @ (p[:2] - a)
+            side = np.array([-math.sin(heading), math.cos(heading)]) @ (p[:2] - a)  # + : on the start's left
             out.append({"suite": "reaching", "id": tid, "scene": ref, "seed": seed + i, "object": name,
                         "text": TEMPLATES["reach"][0].format(obj=word(cat)), "target": [float(v) for v in p],
                         "hand": "left" if side > 0.1 else "right",

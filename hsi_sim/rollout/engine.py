@@ -101,6 +101,7 @@ class RolloutSettings:
     body_guidance: bool = True  # shift the standing body out of furniture (guidance.BodyGuidance)
     turn_first: bool = True  # turn on the spot before (and during) a walk whose way lies behind (RolloutEngine._turn)
     turn_guidance: bool = True  # TurnGuidance sets the amount and side of those turns (else the model alone turns)
+    scene_token: bool = True  # False: the model's scene token zeroed in every window (guides still see the scene)
     stage_end: str = "scheduler"  # "scheduler": the learned stage scheduler ends stages (with the rules below);
     # "rules": the ablation without it — walks end by distance only, reach / release in the window of their
     # event (or fail after REACH_PATIENCE windows), other interactions after RULE_WINDOWS windows
@@ -243,7 +244,7 @@ class RolloutEngine:
         self._set_objects()
         voxels = as_channels(self.voxelizer.dual(origin[:2], yaw, stage.kind, goal_xy, self.data)).astype(np.float32)
         cond = single_conditions(text, progress, voxels, STAGES.index(stage.kind), hand, has_hand, pelvis,
-                                 has_pelvis, stage.need_scene)
+                                 has_pelvis, stage.need_scene and self.settings.scene_token)
         t1 = time.perf_counter()
         reach = None
         if self.reach is not None and stage.kind in ("reach", "release") and stage.hand_goal is not None:

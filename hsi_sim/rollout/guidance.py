@@ -370,11 +370,14 @@ class SeatGuidance(_WindowEdit):
             np.r_[np.asarray(target, np.float64)[:2], 0.0][None, None], np.asarray(origin, np.float64), float(yaw))[0, 0, :2]
         return self
 
-    def _yaw(self, frames: np.ndarray) -> np.ndarray:
+    def _yaw(self, frames: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(yaw of each frame's axis, how much it counts): lying, the pelvis→head axis counts by how
+        flat it is (|d_xy| / |d|)² — upright on the bed's edge its yaw is noise or the forward lean."""
         if self.axis == "body":
-            d = frames[..., sk.INDEX["head"], :2] - frames[..., sk.PELVIS, :2]
-            return np.arctan2(d[..., 1], d[..., 0])
-        return sk.heading(frames)
+            d = frames[..., sk.INDEX["head"], :] - frames[..., sk.PELVIS, :]
+            flat = np.linalg.norm(d[..., :2], axis=-1) / np.maximum(np.linalg.norm(d, axis=-1), 1e-9)
+            return np.arctan2(d[..., 1], d[..., 0]), flat ** 2
+        return sk.heading(frames), np.ones(frames.shape[:2])
 
     def __call__(self, x0: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
         if self.target is None:
@@ -387,7 +390,8 @@ class SeatGuidance(_WindowEdit):
         weight = np.where(np.linalg.norm(gap, axis=-1).min(axis=1, keepdims=True) <= self.radius, weight, 0.0)
         if self.facing is not None:
             frames = motion[:, self.history:]
-            turn = weight * ((self.facing - self._yaw(frames) + np.pi) % (2 * np.pi) - np.pi)
+            yaw, counts = self._yaw(frames)
+            turn = weight * counts * ((self.facing - yaw + np.pi) % (2 * np.pi) - np.pi)
             centre = np.concatenate([frames[..., sk.PELVIS:sk.PELVIS + 1, :2], np.zeros(frames.shape[:2] + (1, 1))], -1)
             motion[:, self.history:] = np.einsum("bfij,bfkj->bfki", sk.yaw_matrix(turn), frames - centre) + centre
         motion[:, self.history:, :, :2] += (weight[..., None] * gap)[:, :, None, :]
