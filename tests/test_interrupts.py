@@ -110,10 +110,11 @@ def test_interrupt_in_finish_still_saves_the_motion(earlier, monkeypatch, capsys
 
 
 def test_a_second_ctrl_c_while_saving_waits_for_the_save():
+    before = signal.getsignal(signal.SIGINT)  # SIG_IGN under nohup, default_int_handler in a shell
     with deferred_interrupt() as came:
         os.kill(os.getpid(), signal.SIGINT)  # delivered now, held back by the block
         assert came == [True]
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.getsignal(signal.SIGINT) is before
 
 
 def test_interrupt_during_video_marks_the_record(tmp_path, monkeypatch, capsys):

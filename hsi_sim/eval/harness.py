@@ -133,7 +133,9 @@ def evaluate(suites: list[str], out: str | Path, policy: str | None = None, scen
     except KeyboardInterrupt:
         partial = True
     results.update(_aggregate(out, [s for s in suites if s in tables.AGGREGATE], wanted))
-    results.update(partial=partial, wall_s=round(time.time() - t0, 1))
+    run_s = sum(r.get("wall_s", 0.0) for suite in results.values() if isinstance(suite, dict)
+                for r in suite.pop("_records", []))
+    results.update(partial=partial, wall_s=round(time.time() - t0, 1), runs_s=round(run_s, 1))
     atomic_write(out / "results.json", lambda tmp: Path(tmp).write_text(json.dumps(results, indent=1)))
     atomic_write(out / "results.md", lambda tmp: Path(tmp).write_text(tables.markdown(results)))
     if partial:
@@ -190,6 +192,7 @@ def _aggregate(out: Path, suites: list[str], wanted: dict) -> dict:
                 recs.append(r)
         res[suite] = tables.AGGREGATE[suite](recs)
         res[suite]["runs"] = len(recs)
+        res[suite]["_records"] = recs  # for the run time in all (dropped before writing)
     return res
 
 
@@ -225,8 +228,10 @@ def worst_picture(out: Path, suite: str, count: int = 6) -> Path | None:
         with TrajectoryRenderer(scene.model, 480, 360, camera=FollowCamera(), track_body="humanoid/pelvis",
                                 max_geom=40000, bounds=scene.index.bounds) as ren:
             img = ren.frame(q[min(r["key_frame"], len(q) - 1)], snap=True)
-        top = np.full((18,) + img.shape[1:], 255, img.dtype)
-        tiles.append(caption(np.concatenate([top, caption(img, label[1][:80])]), f"{T.scene_key(r['scene'])}: {label[0]}"[:80]))
+        lines = [f"{T.scene_key(r['scene'])}: {label[0]}"[:80]] + [label[1].split(" (rule")[0][i: i + 80] for i in (0, 80)]
+        for text in reversed(lines):  # one white strip per line, the first on top
+            img = caption(np.concatenate([np.full((18,) + img.shape[1:], 255, img.dtype), img]), text)
+        tiles.append(img)
     while len(tiles) % 3:
         tiles.append(np.full_like(tiles[0], 255))
     sheet = np.concatenate([np.concatenate(tiles[i: i + 3], axis=1) for i in range(0, len(tiles), 3)], axis=0)

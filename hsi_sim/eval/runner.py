@@ -176,6 +176,8 @@ def episode(ctx: Context, trial: dict, row: str, folder: Path | None = None) -> 
     first = next((s for s in stages if not s["success"]), None)
     if first is None and len(stages) < len(planned):
         first = {**planned[len(stages)], "reason": "not started", "end_frame": ep.frames}
+    if first is None and not ep.meta["success"]:
+        first = {"motion_type": "plan", "reason": "the planner made no stage of it", "end_frame": ep.frames}
     return {"success": bool(ep.meta["success"]), "failed_stage": None if first is None else first["motion_type"],
             "reason": None if first is None else first["reason"],
             "stages": [{k: s.get(k) for k in ("kind", "motion_type", "success", "reason", "engine_success",

@@ -116,7 +116,9 @@ def markdown(results: dict) -> str:
     """results.json -> results.md."""
     lines = [f"# Evaluation: {results['policy']}", "",
              f"Scenes: {', '.join(results['scenes'])}; trials per suite (per episode type): {results['trials']}; "
-             f"seeds: {results['seeds']}; wall time {results['wall_s'] / 60:.1f} min on {results['workers']} worker(s)"
+             f"seeds: {results['seeds']}; wall time {results['wall_s'] / 60:.1f} min on {results['workers']} worker(s) "
+             f"for this call (the runs' own times add up to {results.get('runs_s', 0) / 60:.1f} min, earlier calls "
+             "included when it resumed)"
              f"{' (partial: interrupted)' if results.get('partial') else ''}.",
              "Every figure is measured on the played body (FK of the retargeted qpos); mean ± 1.96σ/√n.", ""]
     if "locomotion" in results:
@@ -131,8 +133,10 @@ def markdown(results: dict) -> str:
     if "reaching" in results:
         t = results["reaching"]
         lines += ["## Table 2: reaching (start 0.45–1.5 m away, heading ±90° off the target)", "",
-                  "error = index knuckle to target where the reach ended (the hand at rest nearest the target); "
-                  "time = first within 0.20 m; success = error ≤ 0.06 m.", "",
+                  "error = index knuckle to target where the reach ended (the arm's apex: the knuckle farthest from "
+                  "the chest while the hand is at rest, found without the target; the corpus's reach stages go on "
+                  "to stand back up, so the stage's last frame is after the withdrawal — its error is the column "
+                  "before last); time = first within 0.20 m; success = error ≤ 0.06 m.", "",
                   "| row | n | error (m) | median error | time used (s) | success | within 0.20 m | error at the stage's last frame | closest approach |",
                   "|---|---|---|---|---|---|---|---|---|"]
         for row, what in ROWS["reaching"].items():
