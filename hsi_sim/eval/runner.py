@@ -34,7 +34,7 @@ ROWS: dict[str, dict[str, str]] = {
     "reaching": {"model_alone": "the model alone (no guides): the headline",
                  "guided": "with the rollout's guides (reach guidance pulls the hand onto the target)"},
     "episodes": {"ours": "the rollout as shipped",
-                 "no_guides": "every guide off (the model alone; a seated hold still keeps the lowest of 4 samples)",
+                 "no_guides": "every guide off (the model alone)",
                  "rule_ends": "stages end by distance / time rules instead of the learned scheduler"},
 }
 

@@ -74,7 +74,6 @@ REPLAN_M = 0.4  # m: a walk this far from its path plans a new one from where it
 STALLED_M = 0.05  # m: a locomotion window whose pelvis moved less than this has stopped
 REACHED_M = 0.20  # the paper's "time used" threshold for reaching
 BODY_GUIDED = (LOCOMOTION, "reach", "release")  # stages whose body BodyGuidance keeps out of furniture
-HOLD_SAMPLES = 4  # samples of a seated / lying hold window, the lowest kept
 SEAT_HEIGHTS = {"sit_down": 0.6, "lie_down": 0.65}  # pelvis height (m) from which seat guidance holds fully
 
 
@@ -412,14 +411,15 @@ class RolloutEngine:
 
     def hold(self, state: RolloutState, res: StageResult, windows: int) -> None:
         """Go on with an ended stage for ``windows`` windows (same text, goal and progress count), so an
-        episode ends settled in its last stage (seated, lying, holding) rather than on its first frame.
-        Seated and lying stages keep the lowest of ``HOLD_SAMPLES`` samples (highest pelvis): past its
-        sit-down the model tends to stand up again, as the corpus's sequences go on."""
+        episode ends settled in its last stage (holding, after a gesture) rather than on its first frame.
+        A sit or lie down is not held: it ended only once seated / lying for 1 s (its strict rule), and
+        past that the model stands up again — the corpus follows every sit-down with a stand-up, so no
+        window of "staying seated" exists to generate."""
+        if res.stage.motion_type in SEAT_HEIGHTS:
+            return
         text = self.policy.text.encode([res.stage.text])[0]
-        tries = HOLD_SAMPLES if res.stage.motion_type in SEAT_HEIGHTS else 1
         for _ in range(windows):
-            samples = [self._window(state, res.stage, text, res.progress, None)[0] for _ in range(tries)]
-            new10 = min(samples, key=lambda w: float(w[:, sk.PELVIS, 2].max()))
+            new10 = self._window(state, res.stage, text, res.progress, None)[0]
             fine = self._append(state, new10)
             self._objects(state, res.stage, fine, len(state.joints), res)
             state.joints.extend(fine)
