@@ -93,17 +93,25 @@ def _save_track(path: Path | None, qpos: np.ndarray) -> None:
         atomic_write(path, lambda tmp: np.savez_compressed(tmp, qpos=qpos.astype(np.float32)))
 
 
-def locomotion(ctx: Context, trial: dict, row: str, track: Path | None = None) -> dict:
-    from hsi_sim.checks import metrics
-    from hsi_sim.planner.stages import Stage
+def _start(ctx: Context, trial: dict, row: str):
+    """(scene entry (scene, skin points, planner), settings, need_scene, engine, state standing at the
+    trial's start) of one run."""
     from hsi_sim.rollout.engine import RolloutEngine, start_pose
 
     policy = ctx.load()
-    scene, surface, _ = ctx.scene(trial["scene"])
+    entry = ctx.scene(trial["scene"])
     settings, need_scene = row_settings(row, trial["seed"])
-    engine = RolloutEngine(scene, policy, settings)
+    engine = RolloutEngine(entry[0], policy, settings)
     x, y, h = trial["start"]
     state = engine.begin(start_pose(policy.start_pose, np.array([x, y]), math.radians(h)))
+    return entry, settings, need_scene, engine, state
+
+
+def locomotion(ctx: Context, trial: dict, row: str, track: Path | None = None) -> dict:
+    from hsi_sim.checks import metrics
+    from hsi_sim.planner.stages import Stage
+
+    (scene, surface, _), _, need_scene, engine, state = _start(ctx, trial, row)
     goal = np.asarray(trial["goal"])
     engine.run(state, [Stage("locomotion", "walk", trial["text"], pelvis_goal=goal, need_scene=need_scene)])
     qpos, played = _played(scene, state)
@@ -121,14 +129,8 @@ def locomotion(ctx: Context, trial: dict, row: str, track: Path | None = None) -
 
 def reaching(ctx: Context, trial: dict, row: str, track: Path | None = None) -> dict:
     from hsi_sim.planner.stages import Stage
-    from hsi_sim.rollout.engine import RolloutEngine, start_pose
 
-    policy = ctx.load()
-    scene, _, _ = ctx.scene(trial["scene"])
-    settings, _ = row_settings(row, trial["seed"])
-    engine = RolloutEngine(scene, policy, settings)
-    x, y, h = trial["start"]
-    state = engine.begin(start_pose(policy.start_pose, np.array([x, y]), math.radians(h)))
+    (scene, _, _), _, _, engine, state = _start(ctx, trial, row)
     target = np.asarray(trial["target"])
     engine.run(state, [Stage("reach", "reach", trial["text"], hand_goal=target, hand=trial["hand"])])
     r = state.stages[0]
@@ -150,16 +152,11 @@ def episode(ctx: Context, trial: dict, row: str, folder: Path | None = None) -> 
     from hsi_sim.episode.record import save_episode
     from hsi_sim.errors import UserError
     from hsi_sim.planner.stages import CharacterState
-    from hsi_sim.rollout.engine import RolloutEngine, start_pose
     from hsi_sim.rollout.finish import finish
     from hsi_sim.rollout.session import Instruction, roll_out
 
-    policy = ctx.load()
-    scene, _, planner = ctx.scene(trial["scene"])
-    settings, _ = row_settings(row, trial["seed"])
-    engine = RolloutEngine(scene, policy, settings)
+    (scene, _, planner), settings, _, engine, state = _start(ctx, trial, row)
     x, y, h = trial["start"]
-    state = engine.begin(start_pose(policy.start_pose, np.array([x, y]), math.radians(h)))
     char = CharacterState(np.array([x, y]), math.radians(h))
     meta = {"scene": scene.name, "instructions": trial["instructions"], "seed": trial["seed"], "row": row,
             "plans": [], "interrupted": False}
