@@ -77,6 +77,12 @@ BODY_GUIDED = (LOCOMOTION, "reach", "release")  # stages whose body BodyGuidance
 SEAT_HEIGHTS = {"sit_down": 0.6, "lie_down": 0.65}  # pelvis height (m) from which seat guidance holds fully
 
 
+class Cancelled(Exception):
+    """Raised by a window hook (``RolloutEngine.window_hook``) to stop the rollout at a window
+    boundary: a live session's new instruction interrupting the current one. The stage in progress
+    is kept in the state, marked "interrupted", as on Ctrl-C."""
+
+
 @dataclass
 class RolloutSettings:
     seed: int = 0
@@ -196,6 +202,14 @@ class RolloutEngine:
         self._anchors = {a.name: a for a in scene.index.anchors}
         self.generator = torch.Generator().manual_seed(settings.seed)
         self.step = int(round(OUT_FPS / self.cfg.fps))
+        #: called with the state after every window's frames are appended (a live session publishes
+        #: them, pauses, or raises :class:`Cancelled` there); None: nothing
+        self.window_hook = None
+        self._current: StageResult | None = None
+
+    def _after_window(self, state: RolloutState) -> None:
+        if self.window_hook is not None:
+            self.window_hook(state)
 
     # -- state ----------------------------------------------------------------------------------
     def begin(self, pose: np.ndarray) -> RolloutState:
@@ -311,6 +325,7 @@ class RolloutEngine:
                 return res
             limit_s = 10.0 + 2.0 * float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
         turning = stage.kind == LOCOMOTION and path is not None and not s.straight_line and s.turn_first
+        self._current = res  # the stage in progress, kept in the record when interrupted
         if turning:
             self._turn(state, stage, path, res, TURN_BEFORE_WALK)
         max_windows = max(1, int(np.ceil(limit_s * self.cfg.fps / (self.cfg.frames - self.cfg.history))))
@@ -318,7 +333,6 @@ class RolloutEngine:
             max_windows, limit_s = s.max_windows, s.max_windows * (self.cfg.frames - self.cfg.history) / self.cfg.fps
         progress, after_event = 0, None
         best_dist, best_k = np.inf, 0
-        self._current = res
         for k in range(max_windows):
             pelvis = state.joints10[-1][sk.PELVIS, :2]
             steer = s.subgoals if s.subgoals is not None else self.cfg.locomotion_goal == "path"
@@ -342,6 +356,7 @@ class RolloutEngine:
             event = self._objects(state, stage, fine, first, res)
             state.timings["objects_s"] += time.perf_counter() - t0
             state.joints.extend(fine)
+            self._after_window(state)
             if event and after_event is None:
                 after_event = k
             end = p >= self.policy.threshold if s.stage_end == "scheduler" else \
@@ -404,6 +419,7 @@ class RolloutEngine:
             fine = self._append(state, new10)
             self._objects(state, turn, fine, len(state.joints), res)
             state.joints.extend(fine)
+            self._after_window(state)
             res.windows += 1
             res.turn_windows += 1
             if off(state.joints10[-1]) < TURNED:
@@ -425,6 +441,8 @@ class RolloutEngine:
             state.joints.extend(fine)
             res.progress += (self.cfg.frames - self.cfg.history) * self.step
             res.held_windows += 1
+            res.end = len(state.joints)
+            self._after_window(state)
         res.end = len(state.joints)
 
     def _interaction_success(self, stage: Stage, state: RolloutState, res: StageResult) -> tuple[bool, str]:
@@ -518,12 +536,13 @@ class RolloutEngine:
 
     def run(self, state: RolloutState, stages: list[Stage], progress=None) -> RolloutState:
         """Run ``stages`` in order from ``state``; a failed stage skips the rest. ``progress(stage_result)``
-        is called after each stage. On Ctrl-C the state keeps what was generated (re-raised)."""
+        is called after each stage. On Ctrl-C (or :class:`Cancelled` from the window hook) the state
+        keeps what was generated, the stage in progress marked "interrupted" (re-raised)."""
         for stage in stages:
             self._current = None
             try:
                 res = self.run_stage(state, stage)
-            except KeyboardInterrupt:  # keep the stage in progress in the record, marked as such
+            except (KeyboardInterrupt, Cancelled):  # keep the stage in progress in the record, marked as such
                 if self._current is not None:
                     n = min(len(state.joints), len(state.object_poses))
                     del state.joints[n:], state.object_poses[n:]

@@ -123,28 +123,56 @@ def _inputs(instructions: list[Instruction], start, seed, steps) -> tuple:
     return validate.start(start), seed, steps
 
 
-def roll_out(engine: RolloutEngine, planner, state, char: CharacterState, instructions: list[Instruction],
-             plans: list[dict], first_plan=None, on_stage=None) -> None:
-    """Plan each instruction from the state the one before left (posture, held object, where the
-    character stands) and run its stages into ``state``, appending each plan's JSON to ``plans``;
-    stop at the first failed stage (the rollout's own verdict). A last stage that is not a walk goes
-    on ``hold_windows`` more windows, so the episode ends settled in it. A planner refusal of a
-    later instruction raises its UserError (``state`` keeps what was done)."""
-    for k, ins in enumerate(instructions):
-        plan = first_plan if k == 0 and first_plan is not None else \
-            planner.plan(ins.text, char, ins.goal, object_poses=engine.objects.poses if k else None)
-        plans.append(plan.as_json())
-        before = len(state.stages)
-        engine.run(state, plan.stages, progress=on_stage)
-        done = state.stages[before:]
-        if len(done) < len(plan.stages) or not all(r.success for r in done):
-            break
-        char = plan.final_state
-        last = state.joints[-1]
-        char.pelvis_xy, char.heading = last[sk.PELVIS, :2].copy(), float(sk.heading(last))
+def run_instruction(engine: RolloutEngine, planner, state, char: CharacterState, ins: Instruction,
+                    plans: list[dict], plan=None, on_stage=None) -> tuple[CharacterState, bool]:
+    """Plan one instruction from ``char`` (``plan``: already planned) and run its stages into
+    ``state``, appending the plan's JSON to ``plans``. Returns (the character's state after it, whether
+    every stage ran and passed by the rollout's own verdict). A planner refusal raises its UserError."""
+    if plan is None:
+        plan = planner.plan(ins.text, char, ins.goal, object_poses=engine.objects.poses if state.stages else None)
+    plans.append(plan.as_json())
+    before = len(state.stages)
+    engine.run(state, plan.stages, progress=on_stage)
+    done = state.stages[before:]
+    if len(done) < len(plan.stages) or not all(r.success for r in done):
+        return char, False
+    char = plan.final_state
+    last = state.joints[-1]
+    char.pelvis_xy, char.heading = last[sk.PELVIS, :2].copy(), float(sk.heading(last))
+    return char, True
+
+
+def hold_last_stage(engine: RolloutEngine, state) -> None:
+    """A last stage that passed and is not a walk goes on ``hold_windows`` more windows, so the
+    episode ends settled in it."""
     last_stage = state.stages[-1] if state.stages else None
     if last_stage is not None and last_stage.success and last_stage.stage.kind != "locomotion":
         engine.hold(state, last_stage, engine.settings.hold_windows)
+
+
+def roll_out(engine: RolloutEngine, planner, state, char: CharacterState, instructions: list[Instruction],
+             plans: list[dict], first_plan=None, on_stage=None) -> None:
+    """Plan each instruction from the state the one before left (posture, held object, where the
+    character stands) and run its stages into ``state`` (:func:`run_instruction`), appending each
+    plan's JSON to ``plans``; stop at the first failed stage (the rollout's own verdict), then
+    :func:`hold_last_stage`. A planner refusal of a later instruction raises its UserError (``state``
+    keeps what was done)."""
+    for k, ins in enumerate(instructions):
+        char, ok = run_instruction(engine, planner, state, char, ins, plans,
+                                   first_plan if k == 0 else None, on_stage)
+        if not ok:
+            break
+    hold_last_stage(engine, state)
+
+
+def episode_meta(engine: RolloutEngine, instructions: list[str], seed: int, start: tuple[float, float, float]) -> dict:
+    """The episode record's story before anything ran: scene, instructions, seed, policy and sampler,
+    start (x m, y m, heading degrees), speed; ``plans`` filled as instructions are planned."""
+    pol = engine.policy
+    return {"scene": engine.scene.name, "instructions": list(instructions), "seed": seed,
+            "policy": str(pol.folder), "sampler": type(pol.generator.sampler).__name__,
+            "sampler_steps": len(pol.generator.sampler.timesteps()), "start": [float(v) for v in start],
+            "speed_m": engine.settings.speed_m, "plans": [], "interrupted": False}
 
 
 def run_episode(scene_ref: str, instructions: list[Instruction], out: str | Path, policy: str | None = None,
@@ -171,11 +199,7 @@ def run_episode(scene_ref: str, instructions: list[Instruction], out: str | Path
     except KeyboardInterrupt:
         raise Interrupted("setup") from None
     t_setup = time.perf_counter() - t0
-    meta = {"scene": scene.name, "instructions": [i.text for i in instructions], "seed": seed,
-            "policy": str(pol.folder), "sampler": type(pol.generator.sampler).__name__,
-            "sampler_steps": len(pol.generator.sampler.timesteps()), "start": [x, y, heading_deg],
-            "speed_m": engine.settings.speed_m,
-            "plans": [], "interrupted": False}
+    meta = episode_meta(engine, [i.text for i in instructions], seed, (x, y, heading_deg))
     t_gen = time.perf_counter()
     phase = None  # the phase a Ctrl-C stopped
     refused = None  # a later instruction the planner refused: the episode up to it is still saved
