@@ -47,10 +47,10 @@ def median_seconds(fn: Callable[[], object], repeats: int = 5, warmup: int = 1) 
 
 def registry() -> dict[str, Callable[[], list[Result]]]:
     """Metric name -> benchmark function producing it (a function may produce several)."""
-    from benchmarks import bench_ik, bench_model, bench_render, bench_rollout, bench_scene
+    from benchmarks import bench_ik, bench_live, bench_model, bench_render, bench_rollout, bench_scene
 
     table: dict[str, Callable[[], list[Result]]] = {}
-    for module in (bench_ik, bench_render, bench_scene, bench_model, bench_rollout):
+    for module in (bench_ik, bench_render, bench_scene, bench_model, bench_rollout, bench_live):
         for metric in module.METRICS:
             table[metric] = module.run
     return table

@@ -2,9 +2,10 @@
 # Bootstrap the project's virtual environment on a fresh machine; quick when up to date.
 #  1. Debian packages for headless OpenGL (EGL, else OSMesa) when missing: installed when root,
 #     otherwise named.
-#  2. .venv with torch==2.13.0 first (the CPU wheel this machine has on disk; pyproject allows
+#  2. Debian's chromium + chromium-driver (the viewer's browser test) when missing, likewise.
+#  3. .venv with torch==2.13.0 first (the CPU wheel this machine has on disk; pyproject allows
 #     any torch >= 2.4), then the project editable with its dev extras.
-# A stamp file keyed on pyproject.toml's hash skips step 2 when nothing changed.
+# A stamp file keyed on pyproject.toml's hash skips step 3 when nothing changed.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PYTHON:-python3}
@@ -22,6 +23,18 @@ if ! have_gl; then
     apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $pkgs >/dev/null
   else
     echo "bootstrap: no headless OpenGL found; install with: sudo apt-get install $pkgs" >&2
+  fi
+fi
+
+# Headless Chromium and its driver for the browser test of `hsi-sim view` (tests/test_view_browser.py
+# skips, saying why, where they are missing); not needed to run hsi-sim itself.
+if ! command -v chromium >/dev/null || ! command -v chromedriver >/dev/null; then
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+    echo "bootstrap: installing chromium and chromium-driver (the viewer's browser test)"
+    { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium chromium-driver >/dev/null; } \
+      || echo "bootstrap: could not install chromium (the viewer's browser test will skip)" >&2
+  else
+    echo "bootstrap: no chromium / chromedriver; the viewer's browser test skips (sudo apt-get install chromium chromium-driver)" >&2
   fi
 fi
 

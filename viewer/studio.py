@@ -65,6 +65,8 @@ class Controller:
     rects: dict = field(default_factory=dict)
     messages: list[str] = field(default_factory=list)
     replay: bool = False
+    camera: tuple | None = None  # (lookat (3,), distance m, azimuth deg, elevation deg) to apply once
+    lite: bool = False  # rendering without shadows, reflections, skybox and haze (software WebGL)
 
     def say(self, line: str) -> None:
         self.messages = (self.messages + [line])[-6:]
@@ -72,7 +74,7 @@ class Controller:
 
 def object_instruction(scene, body_id: int) -> str | None:
     """The instruction a double-click on body ``body_id`` fills in, from the semantic index:
-    "pick up the cup" (a dynamic object), "sit on the sofa" / "lie on the bed" (a seat / a bed),
+    "pick up the cup" (a dynamic object), "sit on the sofa" (a seat), "lie on the bed" (a bed without a seat),
     "walk to the desk" (other furniture); None for the humanoid or the room."""
     m = scene.model
     root = body_id
@@ -83,10 +85,10 @@ def object_instruction(scene, body_id: int) -> str | None:
             if obj.dynamic:
                 return f"pick up the {obj.category}"
             kinds = {a.kind for a in obj.anchors}
-            if "lie" in kinds:
-                return f"lie on the {obj.category}"
             if "sit" in kinds:
                 return f"sit on the {obj.category}"
+            if "lie" in kinds:
+                return f"lie on the {obj.category}"
             return f"walk to the {obj.category}"
     return None
 
@@ -109,6 +111,12 @@ class Panel:
 
             @messages.handler()
             def _on_viewer_init(self, event: plugin.ViewerInitEvent) -> None:
+                if ctl.lite:  # software WebGL (headless browsers, remote desktops): no shadow or reflection passes
+                    flags = list(event.viewer.render_flags.flags)
+                    for k in (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION,
+                              mujoco.mjtRndFlag.mjRND_SKYBOX, mujoco.mjtRndFlag.mjRND_HAZE):
+                        flags[int(k)] = 0
+                    event.viewer.render_flags.flags = flags
                 host, port = getattr(event.viewer, "host", None), getattr(event.viewer, "port", None)
                 if port is not None:
                     ctl.info = {**ctl.info, "host": host, "port": port}
@@ -116,6 +124,11 @@ class Panel:
             @messages.handler()
             def _on_update(self, _: messages.UpdateEvent) -> None:
                 self.viewer.extra_geoms[:] = ctl.geoms
+                if ctl.camera is not None:  # frame the character when a scene opens
+                    cam = self.viewer.camera
+                    cam.type = int(mujoco.mjtCamera.mjCAMERA_FREE)
+                    cam.lookat[:], cam.distance, cam.azimuth, cam.elevation = ctl.camera
+                    ctl.camera = None
                 p = self.viewer.perturb
                 pick = (int(p.select), tuple(np.round(p.localpos, 4)))
                 if self._pick is not None and pick != self._pick:
@@ -267,6 +280,7 @@ class Loop:
         self._worker: threading.Thread | None = None
         self.run_clicked: float | None = None
         self.first_frame_s: float | None = None
+        self.frame = None  # the frame on screen (LiveFrame)
         self._generated_at_run = 0
         self.url = ""
 
@@ -279,6 +293,8 @@ class Loop:
         self.ctl.replay = isinstance(source, EpisodeReplay)
         self.ctl.scene = self.scene.name
         self._geoms_key = None
+        pelvis = source.frame(0).joints[sk.PELVIS]
+        self.ctl.camera = (np.array([pelvis[0], pelvis[1], 0.7]), 4.0, 150.0, -30.0)
 
     # -- commands -------------------------------------------------------------------------------
     def _background(self, what: str, fn) -> None:
@@ -398,7 +414,7 @@ class Loop:
         if self.run_clicked is not None and self.first_frame_s is None and src.playhead >= self._generated_at_run:
             self.first_frame_s = time.perf_counter() - self.run_clicked
             ctl.say(f"first frame {self.first_frame_s:.2f} s after Run")
-        f = src.frame(src.playhead)
+        f = self.frame = src.frame(src.playhead)
         self.data.qpos[:] = f.qpos
         mujoco.mj_forward(self.model, self.data)
         stages = src.stages
@@ -437,7 +453,8 @@ class Loop:
                    "events": [e.__dict__ for e in src.events], "grasped": grasped, "instruction": ctl.text,
                    "goal": None if ctl.goal is None else [float(v) for v in ctl.goal], "layers": sorted(ctl.layers),
                    "rects": dict(ctl.rects), "messages": list(ctl.messages), "first_frame_s": self.first_frame_s,
-                   "pelvis": self.data.qpos[self.scene.qpos_index[:3]].tolist(), "error": src.error, "time": time.time()}
+                   "pelvis": self.data.qpos[self.scene.qpos_index[:3]].tolist(),
+                   "joints": None if self.frame is None else np.round(self.frame.joints, 4).tolist(), "error": src.error, "time": time.time()}
         tmp = self.status.with_name(self.status.name + ".tmp")
         tmp.write_text(json.dumps(payload, default=float))
         os.replace(tmp, self.status)
@@ -456,7 +473,7 @@ def open_source(ref: str, policy=None, seed: int = 0, start=None):
 
 def launch(source, policy=None, port: int = 0, public: bool = False, native: bool = False,
            status: Path | None = None, seconds: float | None = None, instruction: str | None = None,
-           on_ready=None) -> None:
+           on_ready=None, lite: bool = False) -> None:
     """Serve ``source`` (a LiveSession or EpisodeReplay) in Studio until the viewer closes, Ctrl-C,
     or ``seconds`` pass; ``instruction`` is typed into the box (not run)."""
     from mujoco.studio import app as studio_app
@@ -464,7 +481,7 @@ def launch(source, policy=None, port: int = 0, public: bool = False, native: boo
 
     names = [e["name"] for e in library_manifest()]
     ctl = Controller(scenes=names or [source.scene.name], scene=source.scene.name, text=instruction or "",
-                     seed=getattr(source, "seed", 0))
+                     seed=getattr(source, "seed", 0), lite=lite)
     if ctl.scene not in ctl.scenes:
         ctl.scenes.append(ctl.scene)
     loop = Loop(ctl, source, policy, status)

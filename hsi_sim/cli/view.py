@@ -27,6 +27,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="serve every network interface, not only 127.0.0.1 (no authentication: anyone who can "
                         "reach the port can watch and control the session)")
     p.add_argument("--native", action="store_true", help="Studio's desktop window instead of the web viewer")
+    p.add_argument("--lite", action="store_true",
+                   help="draw without shadows, reflections, skybox and haze (for software WebGL, e.g. headless Chromium)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--start", nargs=3, type=float, default=None, metavar=("X", "Y", "HEADING_DEG"))
     p.add_argument("--instruction", default=None, help="text put in the instruction box (press Run to start it)")
@@ -65,7 +67,8 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         launch(source, args.policy, port=args.port, public=args.public, native=args.native, status=args.status,
-               seconds=args.seconds, instruction=args.instruction, on_ready=ready)
+               seconds=args.seconds, instruction=args.instruction, on_ready=ready,
+               lite=args.lite)
     except OSError as e:
         if e.errno in (98, 48):  # EADDRINUSE
             raise UserError(f"port {args.port} is in use; choose another --port or 0 for a free one") from None

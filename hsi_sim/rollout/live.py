@@ -206,8 +206,9 @@ class LiveSession:
             raise UserError(f"frame {index} is not generated yet (0-{self.generated - 1})")
         k = self._pub.stage[index]
         stages = self.state.stages
+        running = self._running_stage()
         text = stages[k].stage.text if 0 <= k < len(stages) else \
-            (self.engine._current.stage.text if k == len(stages) and self.engine._current is not None else "")
+            (running.stage.text if k == len(stages) and running is not None else "")
         return LiveFrame(index, self._pub.qpos[index], self.state.joints[index], k, text)
 
     def step(self, n: int = 1) -> list[LiveFrame]:
@@ -222,12 +223,17 @@ class LiveSession:
     def stages(self) -> list[dict]:
         """Every stage so far (``StageResult.as_json()``), the one in progress last (``"running"``)."""
         out = [r.as_json() for r in self.state.stages]
-        cur = self.engine._current
-        if self.busy and cur is not None and (not self.state.stages or cur is not self.state.stages[-1]):
-            out.append({**cur.as_json(), "running": True})
+        running = self._running_stage()
+        if self.busy and running is not None:
+            out.append({**running.as_json(), "running": True})
         return out
 
     # -- the worker -----------------------------------------------------------------------------
+    def _running_stage(self):
+        """The engine's stage in progress (a StageResult not yet in the state), or None."""
+        cur = self.engine._current
+        return None if cur is None or any(r is cur for r in self.state.stages) else cur
+
     def _publish(self, state: RolloutState) -> None:
         """Fit and publish the frames generated since the last call."""
         n = min(len(state.joints), len(state.object_poses))
@@ -235,12 +241,11 @@ class LiveSession:
         if n <= first:
             return
         a = max(0, first - IK_CONTEXT)
-        stages = list(state.stages) + ([self.engine._current] if self.engine._current is not None
-                                       and self.engine._current not in state.stages else [])
+        running = self._running_stage()
+        stages = list(state.stages) + ([running] if running is not None else [])
         weights = hand_weights(stages, n)[a:n]
         fit = self._ik.solve(np.stack(state.joints[a:n]), weights, rounds=int(weights.max() > 1.0))
-        k = len(state.stages) if self.engine._current is not None and self.engine._current not in state.stages \
-            else len(state.stages) - 1
+        k = len(state.stages) if running is not None else len(state.stages) - 1
         for t in range(first, n):
             q = self._base_qpos.copy()
             q[self.scene.qpos_index] = fit.qpos[t - a]
@@ -335,8 +340,8 @@ class LiveSession:
             n = min(len(st.joints), len(st.object_poses))
             stages = list(st.stages)
             plans = list(self.plans)
-            cur = self.engine._current
-            if self.busy and cur is not None and cur not in stages:
+            cur = self._running_stage()
+            if self.busy and cur is not None:
                 stages.append(replace(cur, end=n, reason="in progress when saved"))
             copy = RolloutState(list(st.joints10), list(st.joints[:n]), list(st.object_poses[:n]), stages,
                                 dict(st.timings))
