@@ -150,23 +150,34 @@ def test_view_in_headless_chromium(tmp_path):
         click("run")
         s = st.wait("the first generated frames", lambda s: s["generated"] > before["generated"] + 40, 240)
         poses = [np.array(s["joints"])]
-        shots = [first]
-        for k in range(3):
-            time.sleep(3)
-            shots.append(_shot(driver, f"2_moving_{k}.png"))
-            poses.append(np.array(st.read()["joints"]))
-        s = st.wait("the grasp", lambda s: s["grasped"], 300)
-        shots.append(_shot(driver, "3_grasped.png"))
-        # the character moved (its joints in the frames on screen: it bends down to the table) and the page's
-        # pictures changed
-        poses.append(np.array(s["joints"]))
-        assert max(float(np.linalg.norm(p - poses[0], axis=1).max()) for p in poses[1:]) > 0.15
         h, w = first.shape[:2]
         view = (slice(h // 8, 7 * h // 8), slice(w // 4, 3 * w // 4))
-        changed = [float((np.abs(x[view] - first[view]).max(axis=-1) > 40).mean()) for x in shots[1:]]
-        assert max(changed) > 0.002, changed  # pixels of the moving body
+
+        def changed(img) -> float:  # the fraction of the 3-D view's pixels that changed since Run
+            return float((np.abs(img[view] - first[view]).max(axis=-1) > 40).mean())
+        # the page draws a few frames a second at best (software WebGL): poll its pictures, in real time
+        fractions, end, k = [], time.time() + 300, 0
+        while time.time() < end:
+            fractions.append(changed(_shot(driver, f"2_moving_{k % 4}.png")))
+            poses.append(np.array(st.read()["joints"]))
+            k += 1
+            if fractions[-1] > 0.002 and st.read()["grasped"]:
+                break
+            time.sleep(2)
+        s = st.wait("the grasp", lambda s: s["grasped"], 300)
+        fractions.append(changed(_shot(driver, "3_grasped.png")))
+        poses.append(np.array(s["joints"]))
+        # the character moved (its joints in the frames on screen: it bends down to the table) and the page's
+        # pictures changed with it
+        assert max(float(np.linalg.norm(p - poses[0], axis=1).max()) for p in poses[1:]) > 0.15
+        assert max(fractions) > 0.002, fractions
         assert s["grasped"] == [TEXT]
         assert any(e["kind"] == "finished" and e["instruction"] == TEXT for e in s["events"])
+        # an overlay toggled in the panel: the voxel grids around the character
+        click("layer_voxels")
+        st.wait("the voxel overlay", lambda s: "voxels" in s["layers"], 240)
+        time.sleep(5)
+        _shot(driver, "4_voxels.png")
     finally:
         if driver is not None:
             driver.quit()
