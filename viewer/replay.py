@@ -10,11 +10,11 @@ import numpy as np
 
 from hsi_sim.episode.record import load_episode
 from hsi_sim.errors import UserError
-from hsi_sim.rollout.live import LiveFrame
+from hsi_sim.rollout.live import LiveFrame, Playhead
 from hsi_sim.scene import Scene, load_scene
 
 
-class EpisodeReplay:
+class EpisodeReplay(Playhead):
     """Frames of an episode folder (``hsi-sim rollout`` / ``run`` / ``demo`` / a saved session)."""
 
     busy = False
@@ -34,29 +34,15 @@ class EpisodeReplay:
         self.stages = list(ep.meta.get("stages", []))
         self.events: list = []
         self.instructions = list(ep.meta.get("instructions", []))
-        self._playhead = 0
 
     @property
     def generated(self) -> int:
         return self.episode.frames
 
-    @property
-    def playhead(self) -> int:
-        return self._playhead
-
-    def seek(self, index: int) -> None:
-        self._playhead = int(np.clip(index, 0, self.generated - 1))
-
     def frame(self, index: int) -> LiveFrame:
         k = int(self.episode.stage[index])
         text = self.stages[k]["text"] if 0 <= k < len(self.stages) else ""
         return LiveFrame(index, self._qpos[index], self.episode.joints[index], k, text)
-
-    def step(self, n: int = 1) -> list[LiveFrame]:
-        last = min(self._playhead + n, self.generated - 1)
-        frames = [self.frame(i) for i in range(self._playhead + 1, last + 1)]
-        self._playhead = last
-        return frames
 
     def instruct(self, text: str, goal=None, interrupt: bool = False) -> None:
         raise UserError("this is a saved episode (replay); open a scene to give instructions")

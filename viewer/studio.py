@@ -34,7 +34,6 @@ import numpy as np
 from hsi_sim import skeleton as sk
 from hsi_sim.errors import UserError
 from hsi_sim.rollout.live import LiveSession
-from hsi_sim.scene import load_scene
 from hsi_sim.scene.loader import library_manifest
 from viewer.overlays import LAYERS, OverlayBuilder
 from viewer.replay import EpisodeReplay

@@ -72,7 +72,31 @@ class _Published:
     stage: list[int] = field(default_factory=list)
 
 
-class LiveSession:
+class Playhead:
+    """A playhead over frames ``0 .. generated - 1`` of a source that has ``generated`` and
+    ``frame(i)`` (a live session, a saved episode)."""
+
+    _playhead = 0
+
+    @property
+    def playhead(self) -> int:
+        """The last frame returned by :meth:`step` (or set by :meth:`seek`)."""
+        return self._playhead
+
+    def seek(self, index: int) -> None:
+        """Move the playhead to frame ``index`` (clipped to what was generated)."""
+        self._playhead = int(np.clip(index, 0, self.generated - 1))
+
+    def step(self, n: int = 1) -> list[LiveFrame]:
+        """The next (up to) ``n`` frames after the playhead, advancing it; [] when generation has
+        not got there yet (never blocks)."""
+        last = min(self._playhead + n, self.generated - 1)
+        frames = [self.frame(i) for i in range(self._playhead + 1, last + 1)]
+        self._playhead = max(self._playhead, last)
+        return frames
+
+
+class LiveSession(Playhead):
     """A warm rollout that takes instructions while it plays (see the module docstring).
 
     ``scene``: a library name, an MJCF path or a loaded :class:`Scene`; ``start``: (x m, y m,
@@ -106,7 +130,6 @@ class LiveSession:
         self._pending = 0  # instructions queued or running
         self._count_lock = threading.Lock()
         self._publish(self.state)
-        self._playhead = 0
         self._queue: queue.Queue[Instruction] = queue.Queue()
         self._lock = threading.Lock()  # held by the worker while it generates a window
         self._cancel = threading.Event()
@@ -191,15 +214,6 @@ class LiveSession:
         """Frames published so far (30 fps, frame 0 = the start pose)."""
         return len(self._pub.qpos)
 
-    @property
-    def playhead(self) -> int:
-        """The last frame returned by :meth:`step` (or set by :meth:`seek`)."""
-        return self._playhead
-
-    def seek(self, index: int) -> None:
-        """Move the playhead to frame ``index`` (clipped to what was generated)."""
-        self._playhead = int(np.clip(index, 0, self.generated - 1))
-
     def frame(self, index: int) -> LiveFrame:
         """Frame ``index`` (0 <= index < generated)."""
         if not 0 <= index < self.generated:
@@ -210,14 +224,6 @@ class LiveSession:
         text = stages[k].stage.text if 0 <= k < len(stages) else \
             (running.stage.text if k == len(stages) and running is not None else "")
         return LiveFrame(index, self._pub.qpos[index], self.state.joints[index], k, text)
-
-    def step(self, n: int = 1) -> list[LiveFrame]:
-        """The next (up to) ``n`` frames after the playhead, advancing it; [] when generation has
-        not got there yet (never blocks)."""
-        last = min(self._playhead + n, self.generated - 1)
-        frames = [self.frame(i) for i in range(self._playhead + 1, last + 1)]
-        self._playhead = max(self._playhead, last)
-        return frames
 
     @property
     def stages(self) -> list[dict]:
