@@ -257,8 +257,8 @@ class LiveSession(Playhead):
             q[self.scene.qpos_index] = fit.qpos[t - a]
             for name, adr in self._object_adr.items():
                 q[adr] = state.object_poses[t][name]
-            self._pub.qpos.append(q)
             self._pub.stage.append(k if self.busy else -1)
+            self._pub.qpos.append(q)  # last: ``generated`` counts these, so a reader sees a whole frame
 
     def _between_windows(self, state: RolloutState) -> None:
         """The engine's window hook: publish, then pause or stop here (the lock is free meanwhile)."""
