@@ -173,6 +173,8 @@ def test_view_in_headless_chromium(tmp_path):
         assert max(fractions) > 0.002, fractions
         assert s["grasped"] == [TEXT]
         assert any(e["kind"] == "finished" and e["instruction"] == TEXT for e in s["events"])
+        (SHOTS / "status_after_grasp.json").write_text(json.dumps(s, indent=1))  # its first_frame_s: Run -> first frame played
+        assert s["first_frame_s"] is not None and s["first_frame_s"] < 5.0
         # an overlay toggled in the panel: the voxel grids around the character
         click("layer_voxels")
         st.wait("the voxel overlay", lambda s: "voxels" in s["layers"], 240)
