@@ -15,10 +15,11 @@ import time
 import numpy as np
 
 from benchmarks import Result, median_seconds
-from hsi_sim.conditions.voxels import LOCOMOTION, DynamicStamp, LocalVoxelizer
+from hsi_sim.conditions.voxels import DynamicStamp, LocalVoxelizer
 from hsi_sim.scene import load_scene
 from hsi_sim.scene.builder import SceneBuilder
 from hsi_sim.scene.occupancy import build_grid
+from hsi_sim.vocabulary.stages import LOCOMOTION
 
 METRICS = ("scene_grid_build_s", "dual_voxel_ms", "scene_occupied_fraction")
 

@@ -52,14 +52,15 @@ import torch
 from tqdm import tqdm
 
 from hsi_sim import skeleton as sk
-from hsi_sim.conditions.voxels import LOCOMOTION, LOCOMOTION_LOOKAHEAD
-from hsi_sim.corpus.format import FPS, STAGES, Corpus, Segment
+from hsi_sim.conditions.voxels import LOCOMOTION_LOOKAHEAD
+from hsi_sim.corpus.format import FPS, Corpus, Segment
 from hsi_sim.corpus.windows import WindowSpec, canonical_window, window_index
 from hsi_sim.model.config import TrainConfig
 from hsi_sim.planner.stages import Stage
 from hsi_sim.rollout.engine import RolloutEngine, RolloutSettings
 from hsi_sim.rollout.policy import load_policy
 from hsi_sim.train.window_cache import WindowBatches, window_cache
+from hsi_sim.vocabulary.stages import LOCOMOTION, STAGES
 
 HAND_KINDS = ("reach", "release")
 PELVIS_KINDS = ("sit_down", "lie_down", "locomotion")

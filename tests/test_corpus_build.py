@@ -8,7 +8,7 @@ pytestmark = pytest.mark.skipif(mocap_root() is None, reason="motion data not fo
 
 def test_sequence_is_multi_stage_and_consistent():
     from hsi_sim.corpus.build import build_one
-    from hsi_sim.corpus.format import STAGES
+    from hsi_sim.vocabulary.stages import STAGES
 
     corpus = build_one(3, "living_room_01", seed=11, split="train", seconds=(40.0, 41.0))
     seq = corpus.sequences[0]

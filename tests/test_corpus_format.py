@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from hsi_sim.corpus.format import Corpus, Segment, Sequence
-from hsi_sim.corpus.text import TEMPLATES, phrasings, sample_texts
+from hsi_sim.vocabulary.texts import TEMPLATES, phrasings, sample_texts
 
 
 def _corpus():

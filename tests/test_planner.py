@@ -7,13 +7,13 @@ import pytest
 
 from hsi_sim.corpus.build import PLAN_CLEARANCE
 from hsi_sim.corpus.seating import sit_target
-from hsi_sim.corpus.text import TEMPLATES
 from hsi_sim.errors import UserError
 from hsi_sim.planner.decompose import Decomposer, Ref, RuleDecomposer, decompose, steps_from_json
 from hsi_sim.planner.grounding import LIST_NAMES, THRESHOLD
 from hsi_sim.planner.planner import APPROACH_NEAR, REACH_ARRIVE, Planner, stage_text
 from hsi_sim.planner.stages import CharacterState
 from hsi_sim.scene import load_scene
+from hsi_sim.vocabulary.texts import TEMPLATES
 
 
 @pytest.fixture(scope="module")

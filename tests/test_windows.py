@@ -16,12 +16,13 @@ import torch
 from torch.utils.data import DataLoader
 
 from hsi_sim import skeleton as sk
-from hsi_sim.corpus.format import STAGES, Corpus, Segment, Sequence
+from hsi_sim.corpus.format import Corpus, Segment, Sequence
 from hsi_sim.corpus.windows import (STATS_FILE, CorpusWindows, WindowSpec, canonical_window, compute_stats, denormalize,
                                     load_stats, mirror_item, swap_sides, window_index)
 from hsi_sim.humanoid.shape import BodyShape
 from hsi_sim.scene import load_scene
 from hsi_sim.scene.room import build_room
+from hsi_sim.vocabulary.stages import STAGES
 
 J = sk.INDEX
 FLIP = np.array([1.0, -1.0, 1.0])

@@ -26,9 +26,9 @@ from scipy.spatial import ConvexHull
 
 from hsi_sim.scene import format as fmt
 from hsi_sim.scene.occupancy import OccupancyGrid
+from hsi_sim.vocabulary.stages import HAND_HELD, LOCOMOTION
 
-#: stage kinds (the planner's stage types) and where their predictive grid goes
-LOCOMOTION, REACH, SCENE_INTERACTION, HAND_HELD, RELEASE = "locomotion", "reach", "scene_interaction", "hand_held", "release"
+#: how far ahead (m) a walk's predictive grid goes
 LOCOMOTION_LOOKAHEAD = 0.8
 
 

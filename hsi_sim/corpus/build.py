@@ -15,7 +15,7 @@ Walking is motion matching on real clips along the scene's shortest paths
 (:mod:`hsi_sim.corpus.locomotion`); the other stages come from :mod:`hsi_sim.corpus.interactions`.
 A new piece starts from the previous piece's last pose: its first frames are blended onto it
 (decaying offset over ``BLEND_S``). Every stage becomes a :class:`Segment` with paraphrased
-texts (:mod:`hsi_sim.corpus.text`), its key frame, hand contact frames, object and goals.
+texts (:mod:`hsi_sim.vocabulary.texts`), its key frame, hand contact frames, object and goals.
 A held object rides its hand rigidly (T_obj = T_hand T_hand(grasp)^-1 T_obj(grasp)).
 """
 
@@ -36,10 +36,10 @@ from hsi_sim.corpus.format import Corpus, Segment, Sequence
 from hsi_sim.corpus.locomotion import LocomotionDatabase, synthesize_walk
 from hsi_sim.corpus.seating import leg_clearance, sit_target
 from hsi_sim.corpus.settle import TOUCH_HOLD, settle
-from hsi_sim.corpus.text import sample_texts
 from hsi_sim.errors import UserError
 from hsi_sim.rotations import matrix_to_quat, normalize, quat_to_matrix
 from hsi_sim.scene import Scene, load_scene
+from hsi_sim.vocabulary.texts import sample_texts
 
 BLEND_S = 0.5
 #: walks are planned with this clearance (m) and must keep the pelvis on the 0.25 m map

@@ -23,10 +23,10 @@ import numpy as np
 
 from hsi_sim import skeleton as sk
 from hsi_sim.errors import InputError, MissingInput
+from hsi_sim.vocabulary.stages import STAGES
 
 FORMAT_VERSION = 1
 FPS = 30.0
-STAGES = ("locomotion", "reach", "scene_interaction", "hand_held", "release")
 
 
 @dataclass

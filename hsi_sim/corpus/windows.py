@@ -62,11 +62,11 @@ import torch
 from torch.utils.data import Dataset
 
 from hsi_sim import skeleton as sk
-from hsi_sim.conditions.voxels import (HAND_HELD, LOCOMOTION, LOCOMOTION_LOOKAHEAD, DynamicStamp, LocalGridSpec,
-                                       LocalVoxelizer, as_channels)
-from hsi_sim.corpus.format import FPS, STAGES, Corpus, Segment
+from hsi_sim.conditions.voxels import (LOCOMOTION_LOOKAHEAD, DynamicStamp, LocalGridSpec, LocalVoxelizer, as_channels)
+from hsi_sim.corpus.format import FPS, Corpus, Segment
 from hsi_sim.scene.loader import load_scene
 from hsi_sim.scene.occupancy import OccupancyGrid
+from hsi_sim.vocabulary.stages import HAND_HELD, LOCOMOTION, STAGES
 
 STATS_FILE = "stats.json"
 STATS_VERSION = 1

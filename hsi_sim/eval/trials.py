@@ -23,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from hsi_sim.corpus.text import TEMPLATES, phrasings
 from hsi_sim.errors import UserError
+from hsi_sim.vocabulary.texts import TEMPLATES, phrasings
 
 SUITES = ("locomotion", "reaching", "interaction", "episodes")
 EPISODE_KINDS = ("walk", "sit", "lie", "get_up", "pick_up", "pick_and_place", "multi_step")

@@ -1,6 +1,6 @@
 """Goal encoder: the stage-specific goal as one token.
 
-Per stage (``corpus.format.STAGES``): locomotion — the pelvis goal (x, y), the direction to the
+Per stage (``vocabulary.stages.STAGES``): locomotion — the pelvis goal (x, y), the direction to the
 goal with length min(distance, 0.8 m), i.e. direction × a speed proxy; reach and release — the
 index-finger goal (x, y, z); scene interaction — the pelvis goal and/or the hand goal; hand-held
 interaction — nothing (zeros). Coordinates in the window's canonical frame, metres. Each stage
@@ -12,7 +12,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from hsi_sim.corpus.format import STAGES
+from hsi_sim.vocabulary.stages import STAGES
 
 
 class GoalEncoder(nn.Module):

@@ -4,7 +4,7 @@ An instruction is lower-cased, stripped of politeness ("please", "could you") an
 clauses on ``,`` ``;`` ``and`` ``then`` ``and then`` ``after that`` (clauses that form one
 corpus sentence with "and", such as "reach for the cup and pick it up", are joined back). Each
 clause is matched in full against a table of patterns: every sentence form of the corpus
-(``corpus.text.TEMPLATES``) plus hand-written paraphrases ("grab the X", "have a seat on the
+(``vocabulary.texts.TEMPLATES``) plus hand-written paraphrases ("grab the X", "have a seat on the
 X", "bring X to Y" ...). Among the patterns that match, the most specific wins: the one whose
 literal words cover most of the clause (ties: the earlier pattern, hand-written first). The
 slots become :class:`Ref` phrases, split into a head and a qualifier ("the chair by the desk"
@@ -21,8 +21,8 @@ import re
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
-from hsi_sim.corpus.text import TEMPLATES
 from hsi_sim.errors import UserError
+from hsi_sim.vocabulary.texts import TEMPLATES
 
 #: step verbs that move the body to / onto something
 MOVE_VERBS = ("walk", "walk_free", "turn", "idle", "sit", "lie", "stand", "pick_up", "put_down", "carry", "touch")

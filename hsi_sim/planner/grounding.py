@@ -1,6 +1,6 @@
 """Phrases -> scene bodies: category names, synonyms and sentence-embedding similarity.
 
-Each category present in the scene has labels: its synonyms (``corpus.text.SYNONYMS``, the
+Each category present in the scene has labels: its synonyms (``vocabulary.texts.SYNONYMS``, the
 first one the plain name) and its own name with spaces. A phrase p scores a category c by
 
     s(p, c) = 1.0 when p is c's plain name, 0.98 when p is another of its labels, else
@@ -26,10 +26,10 @@ from collections.abc import Callable, Iterable
 
 import numpy as np
 
-from hsi_sim.corpus.text import SYNONYMS
 from hsi_sim.errors import UserError
 from hsi_sim.scene import Scene
 from hsi_sim.scene.loader import SceneObject
+from hsi_sim.vocabulary.texts import SYNONYMS
 
 THRESHOLD = 0.62
 MARGIN = 0.03

@@ -44,7 +44,6 @@ from scipy import ndimage
 
 from hsi_sim.corpus.build import GESTURE_CLEARANCE, GESTURES, HAND_HELD, PLAN_CLEARANCE, TEXT_KEY
 from hsi_sim.corpus.seating import sit_target
-from hsi_sim.corpus.text import HELD_OUT_EVERY, TEMPLATES
 from hsi_sim.errors import UserError
 from hsi_sim.planner.decompose import Decomposer, Ref, RuleDecomposer, Step
 from hsi_sim.planner.grounding import Grounder, footprint_distance, object_list, word
@@ -52,6 +51,7 @@ from hsi_sim.planner.stages import CharacterState, Plan, Stage
 from hsi_sim.rotations import quat_to_matrix
 from hsi_sim.scene import Scene
 from hsi_sim.scene.loader import Anchor, SceneObject
+from hsi_sim.vocabulary.texts import HELD_OUT_EVERY, TEMPLATES
 
 SEAT_FRONT = 0.6  # m in front of a sit anchor where the walk ends (SequenceBuilder.sit)
 SEAT_AROUND = (0.4, 0.9)  # m from a sit anchor when its front is blocked

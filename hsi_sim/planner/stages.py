@@ -1,7 +1,7 @@
 """What a plan is: stages grounded in one scene, the rollout's input.
 
 A :class:`Stage` carries what a corpus segment annotates (``corpus.format.Segment``): the stage
-kind (one of ``corpus.format.STAGES``), the corpus motion type, the text the model is given,
+kind (one of ``vocabulary.stages.STAGES``), the corpus motion type, the text the model is given,
 and the world-frame goals the model is conditioned on — ``pelvis_goal`` (x, y) m for locomotion
 (the spot to walk to) and seat / bed interactions (the sit or lie target), ``hand_goal`` (x, y, z)
 m of the index finger for reach (the grasp point) and release (where the object goes) — plus
@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hsi_sim.corpus.format import STAGES
+from hsi_sim.vocabulary.stages import STAGES
 
 
 @dataclass

@@ -47,10 +47,8 @@ import torch
 
 from hsi_sim import skeleton as sk
 from hsi_sim.checks.success import StageJudge
-from hsi_sim.conditions.voxels import LOCOMOTION, LOCOMOTION_LOOKAHEAD, DynamicStamp, LocalVoxelizer, as_channels
+from hsi_sim.conditions.voxels import LOCOMOTION_LOOKAHEAD, DynamicStamp, LocalVoxelizer, as_channels
 from hsi_sim.corpus.build import TURN_BEFORE_WALK
-from hsi_sim.corpus.format import STAGES
-from hsi_sim.corpus.text import TEMPLATES
 from hsi_sim.errors import UserError
 from hsi_sim.model.denoiser import single_conditions
 from hsi_sim.planner.stages import Stage
@@ -59,6 +57,8 @@ from hsi_sim.rollout.objects import LEVEL_M, ObjectTracker
 from hsi_sim.rollout.policy import Policy
 from hsi_sim.scene import Scene
 from hsi_sim.scene.navigation import off_path, steering_point
+from hsi_sim.vocabulary.stages import LOCOMOTION, STAGES
+from hsi_sim.vocabulary.texts import TEMPLATES
 
 OUT_FPS = 30.0
 FINGER = {"left": sk.INDEX["left_index1"], "right": sk.INDEX["right_index1"]}

@@ -18,11 +18,12 @@ import torch
 
 from hsi_sim import skeleton as sk
 from hsi_sim.conditions.voxels import as_channels
-from hsi_sim.corpus.format import STAGES, Corpus, Sequence
+from hsi_sim.corpus.format import Corpus, Sequence
 from hsi_sim.corpus.windows import CorpusWindows, WindowSpec, _goals
 from hsi_sim.model.denoiser import single_conditions
 from hsi_sim.model.generator import MotionGenerator
 from hsi_sim.model.text import text_encoder
+from hsi_sim.vocabulary.stages import STAGES
 
 
 def data_conditions(ds: CorpusWindows, s: int, seg, frame: int, origin: np.ndarray, yaw: float, text: np.ndarray,

@@ -1,4 +1,5 @@
-"""Instruction texts for corpus segments: templates with verb and object synonyms, LINGO style.
+"""Instruction texts: templates with verb and object synonyms, LINGO style (the corpus labels its
+segments with them, the planner matches and writes them, the evaluation phrases its trials).
 
 Each motion type has a few sentence forms; ``{obj}`` is filled with a synonym of the object's
 category ("couch" for a sofa, "mug" for a cup). ``phrasings(motion_type, category)`` lists all
