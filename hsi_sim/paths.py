@@ -40,9 +40,14 @@ def mocap_root() -> Path | None:
     return p if p.is_dir() else None
 
 
-def cache_dir() -> Path:
+def cache_root() -> Path:
+    """The cache folder, not created (:func:`cache_dir` creates it)."""
     env = os.environ.get("HSI_SIM_CACHE")
-    p = Path(env).expanduser() if env else project_root() / ".cache"
+    return Path(env).expanduser() if env else project_root() / ".cache"
+
+
+def cache_dir() -> Path:
+    p = cache_root()
     p.mkdir(parents=True, exist_ok=True)
     return p
 

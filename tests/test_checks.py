@@ -230,6 +230,14 @@ def test_contact_report_names_the_table(scene, surface):
     assert pair["frames"] == 1 and pair["first_frame"] == 0
 
 
+def test_contact_report_is_mj_forwards(scene, surface, monkeypatch):
+    """The report runs mj_fwdPosition per frame: the same contacts as the whole mj_forward."""
+    q = np.concatenate([hand_on_table(scene, surface), standing(scene), standing(scene, (-1.5, -0.9), dz=-0.02)])
+    fast = metrics.contact_report(scene, q)
+    monkeypatch.setattr(metrics.mujoco, "mj_fwdPosition", mujoco.mj_forward)
+    assert metrics.contact_report(scene, q) == fast and any(fast)
+
+
 # -- drop test ---------------------------------------------------------------------------------------
 def cup_at(x, y, bottom):
     return np.array([x, y, bottom + CUP_HALF[1], 1.0, 0, 0, 0])
@@ -273,6 +281,9 @@ def test_trajectory_round_trip_and_run_checks(tmp_path, scene, room_xml):
     assert out["foot_sliding"]["foot_sliding_cm"] == pytest.approx((2 - 2 ** (0.022 / 0.04)) / 2, rel=1e-3)
     assert out["objects"][0]["came_to_rest"] and out["objects"][0]["support"] == "floor"
     assert any((c["body"], c["other"], c["frames"]) == ("left_foot", "floor", 30) for c in out["contacts"])
+    report = metrics.contact_report(scene, q, ("cup",), cup)
+    given = run_checks(traj, scene=scene, contacts=report)  # a caller's scene and report (a rollout's), not redone
+    assert {k: v for k, v in given.items() if k != "seconds"} == {k: v for k, v in out.items() if k != "seconds"}
 
 
 def _bad(tmp_path, **arrays):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import socket
 import subprocess
 import sys
@@ -166,8 +167,9 @@ def test_config_file_overrides_and_errors(tmp_path):
         load_config("huge")
 
 
-def test_text_encoder_offline_with_networking_unavailable():
-    """Loads and encodes in a fresh process whose sockets all fail."""
+def test_text_encoder_offline_with_networking_unavailable(tmp_path):
+    """Loads and encodes in a fresh process whose sockets all fail (an empty embedding cache, so
+    the weights are loaded)."""
     code = (
         "import socket\n"
         "def no(*a, **k): raise OSError('network disabled by the test')\n"
@@ -181,7 +183,8 @@ def test_text_encoder_offline_with_networking_unavailable():
         "assert np.array_equal(e[0], e[3])\n"
         "assert e[0] @ e[1] > e[0] @ e[2] + 0.2, (e[0] @ e[1], e[0] @ e[2])\n"
         "print('ok')\n")
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
+                       env={**os.environ, "HSI_SIM_CACHE": str(tmp_path)})
     assert r.returncode == 0 and r.stdout.strip().endswith("ok"), r.stderr[-2000:]
 
 

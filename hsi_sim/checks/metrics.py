@@ -24,6 +24,7 @@ from hsi_sim.humanoid.model import Humanoid
 from hsi_sim.scene import format as fmt
 from hsi_sim.scene.loader import Scene
 from hsi_sim.scene.occupancy import OccupancyGrid
+from hsi_sim.threads import thread_map
 
 #: NeMF contact heights H (m) of the ankle and foot (toe) joints
 ANKLE_HEIGHT = 0.08
@@ -61,16 +62,20 @@ def scene_sdf(grid: OccupancyGrid, bounds: np.ndarray, points: np.ndarray) -> np
 
 
 def skin_distances(surface: SurfacePoints, humanoid: Humanoid, qpos: np.ndarray, grid: OccupancyGrid, bounds: np.ndarray,
-                   chunk: int = 64) -> tuple[np.ndarray, np.ndarray]:
+                   chunk: int = 64, workers: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """Scene signed distance (T, N) float32 of every skin point and the lowest skin point's
-    height (T,) (m) for humanoid qpos (T, 91), ``chunk`` frames at a time."""
+    height (T,) (m) for humanoid qpos (T, 91), ``chunk`` frames at a time (on ``workers`` threads)."""
     qpos = np.atleast_2d(qpos)
     sdf = np.empty((qpos.shape[0], len(surface)), dtype=np.float32)
     lowest = np.empty(qpos.shape[0])
-    for a in range(0, qpos.shape[0], chunk):
+    grid.sdf()  # computed (or read) once, before any thread looks it up
+
+    def one(a: int) -> None:
         pts = world_points(surface, humanoid, qpos[a: a + chunk])
         sdf[a: a + chunk] = scene_sdf(grid, bounds, pts)
         lowest[a: a + chunk] = pts[..., 2].min(axis=1)
+
+    thread_map(one, range(0, qpos.shape[0], chunk), workers)
     return sdf, lowest
 
 
@@ -164,10 +169,14 @@ def contact_report(scene: Scene, qpos: np.ndarray, object_names: tuple[str, ...]
     geom name (floor, walls), "geom": scene geom name, "depth_m": -dist (m, > 0 = penetrating,
     < 0 = a gap)}``. Pairs are listed when dist < 5 mm (:data:`CONTACT_MARGIN`, set as the
     humanoid geoms' margin in a copy of the model), so a foot standing exactly on the floor
-    (dist = 0, which MuJoCo's default zero margin leaves out) counts as touching it."""
+    (dist = 0, which MuJoCo's default zero margin leaves out) counts as touching it. Contacts
+    are position-dependent only, so each frame runs ``mj_fwdPosition`` (kinematics and collision
+    detection), not the whole ``mj_forward``: the same contacts in half the time."""
     model = copy.deepcopy(scene.model)
     human, owners = humanoid_geoms(model), _owners(model)
     model.geom_margin[human] = np.maximum(model.geom_margin[human], CONTACT_MARGIN)
+    bodies = [model.body(int(b)).name.removeprefix(fmt.HUMANOID_PREFIX) for b in model.geom_bodyid]
+    geoms = [model.geom(g).name or f"geom {g}" for g in range(model.ngeom)]
     data = mujoco.MjData(model)
     data.qpos[:] = scene.make_data().qpos
     qpos = np.atleast_2d(qpos)
@@ -177,18 +186,17 @@ def contact_report(scene: Scene, qpos: np.ndarray, object_names: tuple[str, ...]
         data.qpos[scene.qpos_index] = qpos[t]
         if obj_adr is not None:
             data.qpos[obj_adr] = object_qpos[t]
-        mujoco.mj_forward(model, data)
+        mujoco.mj_fwdPosition(model, data)
         pairs = np.asarray(data.contact.geom[: data.ncon]).reshape(-1, 2)
         dist = np.asarray(data.contact.dist[: data.ncon])
         mixed = human[pairs[:, 0]] != human[pairs[:, 1]]
         deepest: dict[tuple[str, int], dict] = {}
-        for (g1, g2), d in zip(pairs[mixed], dist[mixed]):
-            hg, sg = (int(g1), int(g2)) if human[g1] else (int(g2), int(g1))
-            body = model.body(int(model.geom_bodyid[hg])).name.removeprefix(fmt.HUMANOID_PREFIX)
+        for (g1, g2), d in zip(pairs[mixed].tolist(), dist[mixed].tolist()):
+            hg, sg = (g1, g2) if human[g1] else (g2, g1)
+            body = bodies[hg]
             key = (body, sg)
             if key not in deepest or -d > deepest[key]["depth_m"]:
-                deepest[key] = {"body": body, "other": owners[sg], "geom": model.geom(sg).name or f"geom {sg}",
-                                "depth_m": float(-d)}
+                deepest[key] = {"body": body, "other": owners[sg], "geom": geoms[sg], "depth_m": -d}
         report.append(list(deepest.values()))
     return report
 

@@ -28,7 +28,7 @@ from hsi_sim.checks import metrics
 from hsi_sim.checks.surface import sample_surface
 from hsi_sim.errors import UserError
 from hsi_sim.humanoid.shape import BodyShape
-from hsi_sim.scene.loader import load_scene
+from hsi_sim.scene.loader import Scene, load_scene
 from hsi_sim.skeleton import NUM_JOINTS
 
 NQ = 91
@@ -198,7 +198,8 @@ def _velocity(qpos: np.ndarray, fps: float) -> np.ndarray:
     return np.concatenate([(qpos[-1, :3] - qpos[-2, :3]) * fps, ang * fps])
 
 
-def run_checks(trajectory: Trajectory | str | os.PathLike, drop_objects: bool = True) -> dict:
+def run_checks(trajectory: Trajectory | str | os.PathLike, drop_objects: bool = True, scene: Scene | None = None,
+               contacts: list[list[dict]] | None = None, workers: int = 1) -> dict:
     """All checks of a trajectory, as a JSON-ready dict (units in the key names: _m metres,
     _cm centimetres per 30 fps frame, _s seconds, _n newtons; fractions in [0, 1]).
 
@@ -206,16 +207,22 @@ def run_checks(trajectory: Trajectory | str | os.PathLike, drop_objects: bool = 
     the 10,475 skin points, then: ``penetration`` and ``ground`` (:mod:`hsi_sim.checks.metrics`),
     ``foot_sliding`` (joints by forward kinematics), ``contacts`` (per (body, object) summary of
     the MuJoCo contact report), and with ``drop_objects`` an ``objects`` drop test per given object
-    from its last pose and velocity (what it does when let go at the end)."""
+    from its last pose and velocity (what it does when let go at the end).
+
+    A caller that holds them already passes ``scene``, the trajectory's scene as ``load_scene``
+    gave it with the trajectory's body shape (a rollout's: the rollout never changes its model),
+    so it is not loaded again and its grid and SDF are reused, and ``contacts``, that scene's
+    :func:`metrics.contact_report` of the trajectory. ``workers``: threads for the skin distances."""
     traj = trajectory if isinstance(trajectory, Trajectory) else load_trajectory(trajectory)
     started = time.perf_counter()
-    shape = BodyShape(traj.rest) if traj.rest is not None else None
-    scene = load_scene(_scene_ref(traj), shape=shape)
+    if scene is None:
+        scene = load_scene(_scene_ref(traj), shape=BodyShape(traj.rest) if traj.rest is not None else None)
     scene.object_qpos_index(traj.object_names)  # unknown or static objects: UserError now
     grid = scene.grid()
     surface = sample_surface(scene.humanoid)
-    sdf, lowest = metrics.skin_distances(surface, scene.humanoid, traj.qpos, grid, scene.index.bounds)
-    report = metrics.contact_report(scene, traj.qpos, traj.object_names, traj.object_qpos)
+    sdf, lowest = metrics.skin_distances(surface, scene.humanoid, traj.qpos, grid, scene.index.bounds, workers=workers)
+    report = contacts if contacts is not None else \
+        metrics.contact_report(scene, traj.qpos, traj.object_names, traj.object_qpos)
     out = {
         "scene": scene.name, "frames": traj.frames, "fps": traj.fps, "points": len(surface),
         "penetration": metrics.penetration(sdf),

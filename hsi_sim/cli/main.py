@@ -9,6 +9,7 @@ Set ``HSI_SIM_DEBUG=1`` to get the traceback of a user error too. Ctrl-C exits w
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import re
 import sys
@@ -53,6 +54,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    try:
+        return _main(argv)
+    finally:
+        if argv is None:  # the program itself, about to exit (a caller in-process passes argv and goes on)
+            gc.freeze()  # the interpreter's shutdown then skips walking the heap torch built (~0.4 s of every run)
+
+
+def _main(argv: list[str] | None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)

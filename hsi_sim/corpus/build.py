@@ -21,25 +21,44 @@ A held object rides its hand rigidly (T_obj = T_hand T_hand(grasp)^-1 T_obj(gras
 
 from __future__ import annotations
 
+import importlib
 import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from hsi_sim import skeleton as sk
-from hsi_sim.corpus import interactions as act
 from hsi_sim.corpus.clearance import scene_sdf
 from hsi_sim.corpus.clip import FPS, MotionPiece
 from hsi_sim.corpus.format import Corpus, Segment, Sequence
-from hsi_sim.corpus.locomotion import LocomotionDatabase, synthesize_walk
 from hsi_sim.corpus.seating import leg_clearance, sit_target
-from hsi_sim.corpus.settle import TOUCH_HOLD, settle
 from hsi_sim.errors import UserError
 from hsi_sim.rotations import matrix_to_quat, normalize, quat_to_matrix
 from hsi_sim.scene import Scene, load_scene
 from hsi_sim.vocabulary.texts import sample_texts
+
+if TYPE_CHECKING:
+    from hsi_sim.corpus.locomotion import LocomotionDatabase
+
+
+class _OnFirstUse:
+    """A module imported when one of its names is first used: the rollout and the planner import
+    this module for its constants and :func:`hand_transform`, not for the synthesis behind them
+    (whose modules cost ~0.1 s to import on every ``hsi-sim rollout``)."""
+
+    def __init__(self, name: str) -> None:
+        self._name = name
+
+    def __getattr__(self, attr: str):
+        return getattr(importlib.import_module(self._name), attr)
+
+
+act = _OnFirstUse("hsi_sim.corpus.interactions")
+_locomotion = _OnFirstUse("hsi_sim.corpus.locomotion")
+_settle = _OnFirstUse("hsi_sim.corpus.settle")
 
 BLEND_S = 0.5
 #: walks are planned with this clearance (m) and must keep the pelvis on the 0.25 m map
@@ -204,7 +223,7 @@ class SequenceBuilder:
         turn = (want - _yaw(self.pose) + np.pi) % (2 * np.pi) - np.pi
         for _ in range(WALK_TRIES):
             start_yaw = _yaw(self.pose) if abs(turn) < TURN_BEFORE_WALK else want
-            piece = synthesize_walk(self.db, path, speed=float(self.rng.uniform(0.8, 1.4)),
+            piece = _locomotion.synthesize_walk(self.db, path, speed=float(self.rng.uniform(0.8, 1.4)),
                                     start_heading=start_yaw, rng=self.rng)
             if self._stays_on_floor(piece.joints[:, sk.PELVIS, :2], path[0], path[-1]):
                 break
@@ -461,7 +480,7 @@ class SequenceBuilder:
                                     and getattr(r, f"{side}_hand") is not None), frames - 1)
                     out[side].append((contact, release))
                 else:
-                    out[side].append((contact - TOUCH_HOLD, contact + TOUCH_HOLD))
+                    out[side].append((contact - _settle.TOUCH_HOLD, contact + _settle.TOUCH_HOLD))
         return out
 
     # -- the whole sequence ------------------------------------------------------------------------
@@ -500,7 +519,7 @@ class SequenceBuilder:
             failures = 0 if ok else failures + 1
         joints = np.concatenate(self.pieces)
         if self.settle_motion:
-            joints = settle(joints, self.scene.grid(), self.scene.index.bounds, self.hand_intervals(len(joints))).joints
+            joints = _settle.settle(joints, self.scene.grid(), self.scene.index.bounds, self.hand_intervals(len(joints))).joints
         names = sorted(str(n) for n in self.object_tracks)
         pose = None
         if names:
@@ -559,7 +578,7 @@ _DB: LocomotionDatabase | None = None
 def _database() -> LocomotionDatabase:
     global _DB
     if _DB is None:
-        _DB = LocomotionDatabase.build()
+        _DB = _locomotion.LocomotionDatabase.build()
     return _DB
 
 

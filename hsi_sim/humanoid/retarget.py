@@ -33,6 +33,7 @@ from hsi_sim import skeleton as sk
 from hsi_sim.humanoid.kinematics import forward_kinematics, normal_equations
 from hsi_sim.humanoid.model import Humanoid
 from hsi_sim.humanoid.shape import BodyShape
+from hsi_sim.threads import frame_slices, thread_map
 from scipy.ndimage import gaussian_filter1d
 from scipy.spatial.transform import Rotation
 
@@ -262,12 +263,14 @@ class Retargeter:
             local = clamp_angle(local, self.humanoid.limits[None, :])
         return root, local
 
-    def solve(self, targets: np.ndarray, weights: np.ndarray | None = None, rounds: int = 0) -> RetargetResult:
+    def solve(self, targets: np.ndarray, weights: np.ndarray | None = None, rounds: int = 0,
+              workers: int = 1) -> RetargetResult:
         """qpos for joint positions (N, 28, 3) (or one pose (28, 3)), with per-joint errors.
 
         ``weights`` (N, 28): how much each joint counts in the refinement (e.g. a hand that holds or
         touches something, so the played hand is where the generated one is); ``rounds`` more
-        refinement passes after the first (each ``iterations`` steps)."""
+        refinement passes after the first (each ``iterations`` steps). ``workers`` > 1 refines
+        chunks of frames on that many threads (the refinement is per frame: the same result)."""
         targets = sk.check_joints(targets, "joint targets")
         targets = targets.reshape(-1, sk.NUM_JOINTS, 3)
         root, local = self.initialize(targets)
@@ -276,8 +279,18 @@ class Retargeter:
         if sigma is None:
             sigma = min(self.MAX_SMOOTH_FRAMES, noise * self.FRAMES_PER_NOISE)
         local = smooth_rotations(local, sigma)
-        for _ in range(1 + int(rounds)):
-            root, local = self.refine(targets, root, local, prior=(noise / self.PRIOR_RAD) ** 2, weights=weights)
+        if weights is not None:
+            weights = np.broadcast_to(np.asarray(weights, np.float64), targets.shape[:2])
+
+        def refined(frames: slice) -> tuple[np.ndarray, np.ndarray]:
+            r, l = root[frames], local[frames]
+            for _ in range(1 + int(rounds)):
+                r, l = self.refine(targets[frames], r, l, prior=(noise / self.PRIOR_RAD) ** 2,
+                                   weights=None if weights is None else weights[frames])
+            return r, l
+
+        parts = thread_map(refined, frame_slices(len(targets), workers), workers)
+        root, local = np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
         _, fitted = forward_kinematics(self._offsets, root, local)
         qpos = self.humanoid.pose_to_qpos(root, local)
         return RetargetResult(qpos, fitted, np.linalg.norm(fitted - targets, axis=-1), self.humanoid)

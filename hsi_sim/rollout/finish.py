@@ -23,6 +23,7 @@ from hsi_sim.episode.record import Episode
 from hsi_sim.humanoid.retarget import Retargeter
 from hsi_sim.rollout.engine import OUT_FPS, RolloutState
 from hsi_sim.scene import Scene
+from hsi_sim.threads import WORKERS
 
 
 def finish(scene: Scene, state: RolloutState, meta: dict, checks: bool = True, arrive_m: float = 0.3) -> Episode:
@@ -59,7 +60,7 @@ def finish(scene: Scene, state: RolloutState, meta: dict, checks: bool = True, a
                  joints, fit.qpos, scene.humanoid.shape.rest, stage, moved, obj, contacts, meta, OUT_FPS, played)
     if checks:
         traj = Trajectory(ep.scene, fit.qpos, scene.humanoid.shape.rest, tuple(moved), obj, OUT_FPS)
-        ep.meta["checks"] = run_checks(traj)
+        ep.meta["checks"] = run_checks(traj, scene=scene, contacts=report, workers=WORKERS)  # not loaded or redone
     t3 = time.perf_counter()
     ep.meta.setdefault("timings", {}).update({"ik_s": round(t1 - t0, 3), "contacts_s": round(t2 - t1, 3),
                                               "checks_s": round(t3 - t2, 3),
@@ -75,7 +76,7 @@ def played_skeleton(scene: Scene, joints: np.ndarray, stages: list):
     scene's humanoid with the contact hands weighted (:func:`hand_weights`; one extra refinement
     round when there is a contact), and the forward kinematics of that qpos — the body MuJoCo plays."""
     weights = hand_weights(stages, len(joints))
-    fit = Retargeter(scene.humanoid).solve(joints, weights, rounds=int(weights.max() > 1.0))
+    fit = Retargeter(scene.humanoid).solve(joints, weights, rounds=int(weights.max() > 1.0), workers=WORKERS)
     return fit, scene.humanoid.joints_from_qpos(fit.qpos)
 
 

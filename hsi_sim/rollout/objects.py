@@ -64,7 +64,8 @@ def pose_to_matrix(pose: np.ndarray) -> np.ndarray:
 
 
 def matrix_to_pose(m: np.ndarray) -> np.ndarray:
-    return np.r_[m[:3, 3], Rotation.from_matrix(m[:3, :3]).as_quat(scalar_first=True)]
+    """Pose (7,) of a transform (4, 4), or poses (T, 7) of transforms (T, 4, 4) in one call."""
+    return np.concatenate([m[..., :3, 3], Rotation.from_matrix(m[..., :3, :3]).as_quat(scalar_first=True)], axis=-1)
 
 
 @dataclass
@@ -133,8 +134,7 @@ class ObjectTracker:
         """Poses (T, 7) of the held object for frames joints (T, 28, 3), updating its current pose."""
         if self.held is None:
             return None
-        hs = hand_transform(joints, self.held.hand)
-        poses = np.stack([matrix_to_pose(h @ self.held.grip) for h in hs])
+        poses = matrix_to_pose(hand_transform(joints, self.held.hand) @ self.held.grip)  # all frames in one call
         self.poses[self.held.name] = poses[-1]
         return poses
 

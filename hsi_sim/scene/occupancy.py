@@ -16,7 +16,11 @@ up by parity into (entry, exit) intervals. The voxel centres inside an interval 
 
 Cache: ``<cache>/occupancy/<key>.npz`` where the key hashes the static geoms as compiled
 (types, sizes, world poses, mesh vertices and faces), the bounds, voxel size and height, and a
-format version, so any change to the scene gives a new key.
+format version, so any change to the scene gives a new key. The signed distance field is cached
+too, ``<cache>/sdf/<key>.npz`` with the key a hash of the occupied voxels themselves (their bits,
+shape, voxel size), the truncation and :data:`SDF_VERSION`: it is a pure function of those, so
+any grid, cached or built, finds its field. Both are written atomically under a unique temporary
+name (two processes may write the same entry at once) and an unreadable entry is rebuilt.
 """
 
 from __future__ import annotations
@@ -30,10 +34,13 @@ import mujoco
 import numpy as np
 from scipy import ndimage
 
+from hsi_sim.cache import READ_ERRORS
 from hsi_sim.paths import cache_dir
 from hsi_sim.scene import format as fmt
 
 FORMAT_VERSION = 1
+#: bump when :meth:`OccupancyGrid.sdf` computes another field from the same grid
+SDF_VERSION = 1
 _DOWN = np.array([0.0, 0.0, -1.0])
 _EPS = 1e-7
 
@@ -74,15 +81,35 @@ class OccupancyGrid:
         return out
 
     # -- signed distance ------------------------------------------------------------------------
-    def sdf(self, truncation: float = 0.3) -> np.ndarray:
+    def sdf(self, truncation: float = 0.3, cache: bool = True) -> np.ndarray:
         """Signed distance (m, float32) at voxel centres, truncated to +``truncation`` away from
         geometry: + outside (distance to the nearest occupied centre minus half a voxel), -
         inside (minus the distance to the nearest free centre, plus half a voxel). Euclidean
         distance transforms on the bounding box of each connected occupied region, padded by the
-        truncation, so the cost follows the furniture rather than the room. Computed once."""
+        truncation, so the cost follows the furniture rather than the room. Computed once, and
+        kept on disk (``cache`` False: neither read nor written there)."""
         cached = getattr(self, "_sdf", None)
         if cached is not None and self._sdf_truncation == truncation:
             return cached
+        from hsi_sim import cache as disk
+
+        path = self._sdf_entry(truncation) if cache else None
+        field = disk.load_array(path, self.occupied.shape, np.float32) if path is not None else None
+        if field is None:
+            field = self._compute_sdf(truncation)
+            if path is not None:
+                disk.save_array(path, field)  # compressed: mostly the truncation value, ~1/40 of the raw size
+        self._sdf, self._sdf_truncation = field, truncation
+        return field
+
+    def _sdf_entry(self, truncation: float) -> Path:
+        from hsi_sim.cache import digest, entry
+
+        key = digest(f"sdf v{SDF_VERSION} {self.occupied.shape} {self.voxel!r} {float(truncation)!r}",
+                     np.packbits(self.occupied.ravel()), length=24)
+        return entry("sdf", key, ".npz")
+
+    def _compute_sdf(self, truncation: float) -> np.ndarray:
         occ = self.occupied
         field = np.full(occ.shape, truncation, dtype=np.float32)
         labels, _ = ndimage.label(occ)
@@ -98,7 +125,6 @@ class OccupancyGrid:
             free = ~sub
             region[free] = np.minimum(region[free], outside[free])
             region[own] = -inside[own]
-        self._sdf, self._sdf_truncation = field, truncation
         return field
 
     def signed_distance(self, points: np.ndarray) -> np.ndarray:
@@ -112,13 +138,14 @@ class OccupancyGrid:
 
     # -- storage --------------------------------------------------------------------------------
     def save(self, path: str | os.PathLike) -> Path:
-        """Atomic, compressed (bit-packed) ``.npz``."""
+        """Atomic (a unique temporary file, then ``os.replace``), compressed (bit-packed) ``.npz``."""
+        from hsi_sim.episode.record import atomic_write
+
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.stem}.partial.npz")
-        np.savez_compressed(tmp, bits=np.packbits(self.occupied.ravel()), shape=np.array(self.occupied.shape),
-                            origin=self.origin, voxel=np.float64(self.voxel), version=np.int64(FORMAT_VERSION))
-        os.replace(tmp, path)
+        atomic_write(path, lambda tmp: np.savez_compressed(
+            tmp, bits=np.packbits(self.occupied.ravel()), shape=np.array(self.occupied.shape), origin=self.origin,
+            voxel=np.float64(self.voxel), version=np.int64(FORMAT_VERSION)))
         return path
 
     @classmethod
@@ -267,7 +294,7 @@ def scene_grid(model: mujoco.MjModel, data: mujoco.MjData, bounds: np.ndarray, v
     if path.is_file():
         try:
             return OccupancyGrid.load(path)
-        except (OSError, ValueError, KeyError):
+        except READ_ERRORS:
             path.unlink(missing_ok=True)  # unreadable cache entry: rebuild it
     grid = build_grid(model, data, bounds, voxel, height, progress=progress)
     grid.save(path)
