@@ -89,9 +89,18 @@ class Status:
 def _shot(driver, name: str) -> np.ndarray:
     import imageio.v3 as iio
 
+    from selenium.common.exceptions import TimeoutException
+
     SHOTS.mkdir(parents=True, exist_ok=True)
     path = SHOTS / name
-    driver.save_screenshot(str(path))
+    for attempt in range(6):  # a software-rendered frame can take longer than the driver's 10 s for a picture
+        try:
+            driver.save_screenshot(str(path))
+            break
+        except TimeoutException:
+            if attempt == 5:
+                raise
+            time.sleep(5)
     return iio.imread(path)[..., :3].astype(np.int16)
 
 
