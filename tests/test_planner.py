@@ -5,7 +5,6 @@ import math
 import numpy as np
 import pytest
 
-from hsi_sim.corpus.build import PLAN_CLEARANCE
 from hsi_sim.corpus.seating import sit_target
 from hsi_sim.errors import UserError
 from hsi_sim.planner.decompose import Decomposer, Ref, RuleDecomposer, decompose, steps_from_json
@@ -13,6 +12,7 @@ from hsi_sim.planner.grounding import LIST_NAMES, THRESHOLD
 from hsi_sim.planner.planner import APPROACH_NEAR, REACH_ARRIVE, Planner, stage_text
 from hsi_sim.planner.stages import CharacterState
 from hsi_sim.scene import load_scene
+from hsi_sim.vocabulary.actions import PLAN_CLEARANCE
 from hsi_sim.vocabulary.texts import TEMPLATES
 
 

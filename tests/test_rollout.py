@@ -10,7 +10,6 @@ import torch
 from scipy.spatial.transform import Rotation
 
 from hsi_sim import skeleton as sk
-from hsi_sim.corpus.build import hand_transform
 from hsi_sim.episode.record import load_episode, save_episode
 from hsi_sim.errors import UserError
 from hsi_sim.humanoid.shape import BodyShape
@@ -25,6 +24,7 @@ from hsi_sim.rollout.finish import finish
 from hsi_sim.rollout.objects import ObjectTracker, lift_clear
 from hsi_sim.rollout.policy import Policy
 from hsi_sim.scene import load_scene
+from hsi_sim.vocabulary.grasp import hand_transform
 
 SCENE = "living_room_01"
 

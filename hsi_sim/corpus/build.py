@@ -38,6 +38,9 @@ from hsi_sim.corpus.seating import leg_clearance, sit_target
 from hsi_sim.errors import UserError
 from hsi_sim.rotations import matrix_to_quat, normalize, quat_to_matrix
 from hsi_sim.scene import Scene, load_scene
+from hsi_sim.vocabulary.actions import (GESTURE_CLEARANCE, GESTURES, HAND_HELD_ACTIONS, PLAN_CLEARANCE, TEXT_KEY,
+                                        TURN_BEFORE_WALK)
+from hsi_sim.vocabulary.grasp import hand_transform
 from hsi_sim.vocabulary.texts import sample_texts
 
 if TYPE_CHECKING:
@@ -45,9 +48,8 @@ if TYPE_CHECKING:
 
 
 class _OnFirstUse:
-    """A module imported when one of its names is first used: the rollout and the planner import
-    this module for its constants and :func:`hand_transform`, not for the synthesis behind them
-    (whose modules cost ~0.1 s to import on every ``hsi-sim rollout``)."""
+    """A module imported when one of its names is first used: importing this module (its corpus
+    builder) does not import the synthesis behind it (~0.1 s)."""
 
     def __init__(self, name: str) -> None:
         self._name = name
@@ -61,25 +63,10 @@ _locomotion = _OnFirstUse("hsi_sim.corpus.locomotion")
 _settle = _OnFirstUse("hsi_sim.corpus.settle")
 
 BLEND_S = 0.5
-#: walks are planned with this clearance (m) and must keep the pelvis on the 0.25 m map
-PLAN_CLEARANCE = 0.3
 WALK_TRIES = 3
-TURN_BEFORE_WALK = np.deg2rad(45.0)  # larger heading changes are turned on the spot before walking
-GESTURE_CLEARANCE = 0.7  # m of free floor around the pelvis for bowing, squatting, stretching
 OFF_FLOOR = 0.05
 IN_PLACE_M, IN_PLACE_S = 1.0, 12.0
 MAX_FAILURES = 40  # consecutive activities that could not be placed before a sequence ends early  # share of a walk's frames (away from its ends) the pelvis may spend off that map
-#: in-place actions that use a held object of these categories
-HAND_HELD = {
-    "drink": ("cup", "mug", "glass", "bottle", "can"), "eat": ("bowl", "apple", "orange", "banana", "plate"),
-    "read_book": ("book",), "phone_call": ("phone",), "play_gamepad": ("gamepad",), "type_laptop": ("laptop", "keyboard"),
-    "use_remote": ("remote",), "pour": ("kettle", "bottle", "jar"), "wipe": ("towel",),
-}
-GESTURES = ("wave_right_hand", "wave_left_hand", "wave_both_hands", "raise_right_hand", "raise_left_hand",
-            "raise_both_hands", "bow", "point", "stretch", "look_around", "squat")
-#: motion type -> text template key (text.TEMPLATES)
-TEXT_KEY = {"read_book": "read", "wave_right_hand": "wave", "wave_left_hand": "wave", "wave_both_hands": "wave",
-            "raise_right_hand": "raise_hand", "raise_left_hand": "raise_hand", "raise_both_hands": "raise_hand"}
 #: smallest ankle distances (m) in front of the hips tried when sitting (act.SEATED_FOOT_MIN first)
 SEAT_FOOT_STEPS = (0.22, 0.29, 0.36, 0.43)
 SEAT_CATEGORIES = ("sofa", "armchair", "chair", "office_chair", "stool", "bar_stool", "bed")
@@ -87,18 +74,6 @@ SEAT_CATEGORIES = ("sofa", "armchair", "chair", "office_chair", "stool", "bar_st
 
 def _yaw(pose: np.ndarray) -> float:
     return float(sk.heading(pose))
-
-
-def hand_transform(joints: np.ndarray, hand: str) -> np.ndarray:
-    """4x4 frames (N, 4, 4) of a hand from wrist, index1 and ring1 joints (N, 28, 3)."""
-    side = "left" if hand == "left" else "right"
-    w, i, r = (joints[:, sk.INDEX[f"{side}_{n}"]] for n in ("wrist", "index1", "ring1"))
-    x = normalize(0.5 * (i + r) - w)
-    z = normalize(np.cross(x, i - r))
-    y = np.cross(z, x)
-    t = np.zeros((len(joints), 4, 4))
-    t[:, :3, 0], t[:, :3, 1], t[:, :3, 2], t[:, :3, 3], t[:, 3, 3] = x, y, z, w, 1.0
-    return t
 
 
 def blend_onto(last: np.ndarray, joints: np.ndarray) -> np.ndarray:
@@ -359,7 +334,7 @@ class SequenceBuilder:
         extra = {f"{hand}_hand": before + contact} if contact is not None else {}
         self._segment(first, pick, "reach", self._texts("pick_up", obj.category), f"contact_{hand}", object=name,
                       hand_goal=[float(v) for v in target], **extra)
-        uses = [m for m, cats in HAND_HELD.items() if obj.category in cats and m in act.ACTIONS]
+        uses = [m for m, cats in HAND_HELD_ACTIONS.items() if obj.category in cats and m in act.ACTIONS]
         if uses and self.rng.random() < 0.7:
             self.action(self.rng.choice(uses), obj.category)
         self.put_away()

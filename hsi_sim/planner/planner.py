@@ -42,7 +42,6 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from hsi_sim.corpus.build import GESTURE_CLEARANCE, GESTURES, HAND_HELD, PLAN_CLEARANCE, TEXT_KEY
 from hsi_sim.corpus.seating import sit_target
 from hsi_sim.errors import UserError
 from hsi_sim.planner.decompose import Decomposer, Ref, RuleDecomposer, Step
@@ -51,6 +50,7 @@ from hsi_sim.planner.stages import CharacterState, Plan, Stage
 from hsi_sim.rotations import quat_to_matrix
 from hsi_sim.scene import Scene
 from hsi_sim.scene.loader import Anchor, SceneObject
+from hsi_sim.vocabulary.actions import GESTURE_CLEARANCE, GESTURES, HAND_HELD_ACTIONS, PLAN_CLEARANCE, TEXT_KEY
 from hsi_sim.vocabulary.texts import HELD_OUT_EVERY, TEMPLATES
 
 SEAT_FRONT = 0.6  # m in front of a sit anchor where the walk ends (SequenceBuilder.sit)
@@ -730,12 +730,12 @@ class Planner:
                 raise UserError("say what to use, e.g. 'use the remote'")
             graspable = lambda o: o.dynamic and o.name in self._grasp_local  # noqa: E731
             name = st.held if obj_ref.is_pronoun and st.held else self._ground(obj_ref, w, graspable, "use")
-            uses = [m for m, cats in HAND_HELD.items() if self._cat(name) in cats]
+            uses = [m for m, cats in HAND_HELD_ACTIONS.items() if self._cat(name) in cats]
             if not uses:
-                known = ", ".join(sorted({c for cats in HAND_HELD.values() for c in cats}))
+                known = ", ".join(sorted({c for cats in HAND_HELD_ACTIONS.values() for c in cats}))
                 raise UserError(f"no action to use the {word(self._cat(name))} ({name}) with; things one can use: {known}")
             motion, obj_ref = uses[0], Ref(name)
-        cats = HAND_HELD[motion]
+        cats = HAND_HELD_ACTIONS[motion]
         suits = lambda o: o.category in cats  # noqa: E731
         what = {"drink": "drink from", "eat": "eat", "read_book": "read", "phone_call": "call on",
                 "play_gamepad": "play with", "type_laptop": "type on", "use_remote": "use", "wipe": "wipe with",

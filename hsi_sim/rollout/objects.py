@@ -23,9 +23,9 @@ import mujoco
 from scipy.spatial.transform import Rotation, Slerp
 
 from hsi_sim.checks.metrics import DropResult, drop_test, humanoid_geoms
-from hsi_sim.corpus.build import hand_transform
 from hsi_sim.rotations import quat_to_matrix
 from hsi_sim.scene import Scene
+from hsi_sim.vocabulary.grasp import hand_transform
 
 
 LEVEL_M = 0.35  # m: on the last LEVEL_M to the place point a held object turns upright
