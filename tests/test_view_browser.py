@@ -185,10 +185,13 @@ def test_view_in_headless_chromium(tmp_path):
         (SHOTS / "status_after_grasp.json").write_text(json.dumps(s, indent=1))  # its first_frame_s: Run -> first frame played
         assert s["first_frame_s"] is not None and s["first_frame_s"] < 5.0
         # an overlay toggled in the panel: the voxel grids around the character
+        grasped = _shot(driver, "3_grasped.png")
         click("layer_voxels")
         st.wait("the voxel overlay", lambda s: "voxels" in s["layers"], 240)
-        time.sleep(5)
-        _shot(driver, "4_voxels.png")
+        end = time.time() + 240  # the boxes reach the page with its next state message: poll its pictures
+        while float((np.abs(_shot(driver, "4_voxels.png")[view] - grasped[view]).max(axis=-1) > 40).mean()) < 0.002:
+            assert time.time() < end, "the voxel overlay never showed on the page"
+            time.sleep(3)
     finally:
         if driver is not None:
             driver.quit()

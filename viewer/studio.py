@@ -472,7 +472,7 @@ def open_source(ref: str, policy=None, seed: int = 0, start=None):
 
 def launch(source, policy=None, port: int = 0, public: bool = False, native: bool = False,
            status: Path | None = None, seconds: float | None = None, instruction: str | None = None,
-           on_ready=None, lite: bool = False) -> None:
+           on_ready=None, lite: bool = False, layers=None) -> None:
     """Serve ``source`` (a LiveSession or EpisodeReplay) in Studio until the viewer closes, Ctrl-C,
     or ``seconds`` pass; ``instruction`` is typed into the box (not run)."""
     from mujoco.studio import app as studio_app
@@ -483,6 +483,8 @@ def launch(source, policy=None, port: int = 0, public: bool = False, native: boo
                      seed=getattr(source, "seed", 0), lite=lite)
     if ctl.scene not in ctl.scenes:
         ctl.scenes.append(ctl.scene)
+    if layers is not None:
+        ctl.layers = set(layers)
     loop = Loop(ctl, source, policy, status)
     config = viewer_protocol.ViewerConfig(title="hsi-sim", gfx="" if native else "web", http_port=port,
                                           private=not public, width=1280, height=800)

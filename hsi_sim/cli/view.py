@@ -29,6 +29,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--native", action="store_true", help="Studio's desktop window instead of the web viewer")
     p.add_argument("--lite", action="store_true",
                    help="draw without shadows, reflections, skybox and haze (for software WebGL, e.g. headless Chromium)")
+    p.add_argument("--overlays", nargs="*", default=None, metavar="LAYER",
+                   help="overlays switched on at start (goal voxels path anchors penetration contacts; "
+                        "default: goal path)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--start", nargs=3, type=float, default=None, metavar=("X", "Y", "HEADING_DEG"))
     p.add_argument("--instruction", default=None, help="text put in the instruction box (press Run to start it)")
@@ -48,7 +51,12 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--seconds {args.seconds:g} must be positive")
     if args.status is not None and not args.status.parent.is_dir():
         raise UserError(f"the folder of --status {args.status} does not exist")
+    from viewer.overlays import LAYERS
     from viewer.studio import launch, open_source
+
+    unknown = sorted(set(args.overlays or ()) - set(LAYERS))
+    if unknown:
+        raise UserError(f"unknown overlay {', '.join(unknown)}; choose from {' '.join(LAYERS)}")
 
     print(f"hsi-sim view: loading {args.target} ...", flush=True)
     source = open_source(args.target, args.policy, seed=args.seed, start=args.start)
@@ -68,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         launch(source, args.policy, port=args.port, public=args.public, native=args.native, status=args.status,
                seconds=args.seconds, instruction=args.instruction, on_ready=ready,
-               lite=args.lite)
+               lite=args.lite, layers=args.overlays)
     except OSError as e:
         if e.errno in (98, 48):  # EADDRINUSE
             raise UserError(f"port {args.port} is in use; choose another --port or 0 for a free one") from None
