@@ -130,6 +130,7 @@ def test_overlays_picking_and_replay(session, tmp_path):
     (["view", "living_room_01", "--native"], "needs a display"),
     (["view", "living_room_01", "--port", "70000"], "not a port"),
     (["view", "living_room_01", "--seconds", "0"], "must be positive"),
+    (["view", "living_room_01", "--overlays", "lasers"], "unknown overlay lasers"),
 ])
 def test_view_cli_errors(argv, message, capsys, monkeypatch):
     from hsi_sim.cli.main import main
