@@ -275,3 +275,36 @@ def test_ctrl_c_inside_a_stage_keeps_it_in_the_record(scene, tiny_policy):
         engine.run(state, [Stage("hand_held", "bow", "bow", need_scene=False)])
     assert len(state.stages) == 1 and state.stages[0].reason == "interrupted"
     assert state.stages[0].end == len(state.joints) == len(state.object_poses) == 1 + 2 * 42
+
+
+def test_progress_cap_feeds_the_generator_a_capped_count(scene, tiny_policy, monkeypatch):
+    """Issue 12: with ``progress_cap`` a sit / lie down gives the generator min(count, cap); the scheduler,
+    StageResult.progress and other stages keep the count; None (the default) feeds the count."""
+    import hsi_sim.rollout.engine as eng
+
+    fed, seen = [], []
+    real = eng.single_conditions
+    monkeypatch.setattr(eng, "single_conditions",
+                        lambda text, progress, *a: fed.append(progress) or real(text, progress, *a))
+    monkeypatch.setattr(tiny_policy, "stage_end_probability", lambda w, t, progress: seen.append(progress) or 0.0)
+    monkeypatch.setitem(eng.PROGRESS_CAPS, "test", {"wave_right_hand": 100})
+    wave = Stage("hand_held", "wave_right_hand", "wave your right hand", need_scene=False)
+    nav = scene.walkable(0.25)
+    count = [0, 42, 84, 126, 168]
+    for cap in ("test", None):
+        fed.clear()
+        seen.clear()
+        engine = RolloutEngine(scene, tiny_policy, RolloutSettings(seed=0, max_windows=5, progress_cap=cap))
+        state = engine.run(engine.begin(_pose_at(nav.nearest_walkable(np.array([0.0, 0.0]), 3.0))), [wave])
+        assert seen == count and state.stages[0].progress == 210
+        assert fed == ([0, 42, 84, 100, 100] if cap else count)
+    sit = Stage("scene_interaction", "sit_down", "sit")
+    walk = Stage("locomotion", "walk", "walk", pelvis_goal=np.zeros(2))
+    assert engine.model_progress(sit, 420) == 420  # the default: no cap
+    for name in ("max", "in_stage"):
+        table = eng.PROGRESS_CAPS[name]
+        engine.settings = RolloutSettings(progress_cap=name)
+        assert engine.model_progress(sit, 420) == table["sit_down"] and engine.model_progress(sit, 42) == 42
+        assert engine.model_progress(walk, 420) == 420
+    with pytest.raises(UserError, match="progress_cap"):
+        RolloutEngine(scene, tiny_policy, RolloutSettings(progress_cap="longest"))

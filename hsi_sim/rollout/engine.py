@@ -34,7 +34,20 @@ Stage ends and success:
   until then sit / lie go on past p ≥ threshold, up to the length guard. The episode's verdict is
   judged again on the played body when the episode is finished (``rollout.finish``).
 A stage that does not end within its length guard (locomotion 10 s + 2 s per path metre, others
-``max_stage_s``) is stopped and failed, and the rest of the plan is skipped: never a hang."""
+``max_stage_s``) is stopped and failed, and the rest of the plan is skipped: never a hang.
+
+Progress caps (issue 12, measured, off by default): the progress count goes on to the length guard
+(0, 42, ... 420 in a 15 s stage) although the corpus's sit-downs last at most 5.2 s and its
+lie-downs 7.6 s, so the last windows of a long sit / lie are generated with progress values the
+generator never saw. ``RolloutSettings.progress_cap`` names a table of ``PROGRESS_CAPS``; a sit /
+lie down then gives the generator min(progress, cap): "max", the largest progress of its training
+windows (sit 153, lie 225), or "in_stage", the largest at which 3 in 4 of those windows still end
+inside their own segment (sit 72, lie 153; a sit-down's later windows already show the stand-up
+that follows it in every corpus sequence). Neither helps (docs/results.md, "Sit / lie progress
+within the corpus's range"): "max" asks for the stand-up's start (guided sit 77 % -> 63 %), "in_stage"
+leaves both rows within a trial of the count, and the model alone is turned ~60° from the seat
+before its first untrained window. None (the default) feeds the count. The stage scheduler, the
+length guard and ``StageResult.progress`` keep the count in every case."""
 
 from __future__ import annotations
 
@@ -48,6 +61,7 @@ import torch
 from hsi_sim import skeleton as sk
 from hsi_sim.checks.success import StageJudge
 from hsi_sim.conditions.voxels import LOCOMOTION_LOOKAHEAD, DynamicStamp, LocalVoxelizer, as_channels
+from hsi_sim.corpus.build import TURN_BEFORE_WALK
 from hsi_sim.errors import UserError
 from hsi_sim.model.denoiser import single_conditions
 from hsi_sim.planner.stages import Stage
@@ -56,7 +70,6 @@ from hsi_sim.rollout.objects import LEVEL_M, ObjectTracker
 from hsi_sim.rollout.policy import Policy
 from hsi_sim.scene import Scene
 from hsi_sim.scene.navigation import off_path, steering_point
-from hsi_sim.vocabulary.actions import TURN_BEFORE_WALK
 from hsi_sim.vocabulary.stages import LOCOMOTION, STAGES
 from hsi_sim.vocabulary.texts import TEMPLATES
 
@@ -75,6 +88,11 @@ STALLED_M = 0.05  # m: a locomotion window whose pelvis moved less than this has
 REACHED_M = 0.20  # the paper's "time used" threshold for reaching
 BODY_GUIDED = (LOCOMOTION, "reach", "release")  # stages whose body BodyGuidance keeps out of furniture
 SEAT_HEIGHTS = {"sit_down": 0.6, "lie_down": 0.65}  # pelvis height (m) from which seat guidance holds fully
+#: RolloutSettings.progress_cap -> motion type -> the largest progress (30 fps frames from the stage's start) the
+#: generator is given. From the shipped generator's training windows (data/corpus/default as ``hsi-sim train``
+#: indexes it, window stride 3), measured by ``.venv/bin/python scripts/corpus_progress.py data/corpus/default
+#: --stride 3`` (columns window_max_progress and in_stage_progress; other motion types are there too, unmeasured here)
+PROGRESS_CAPS = {"max": {"sit_down": 153, "lie_down": 225}, "in_stage": {"sit_down": 72, "lie_down": 153}}
 
 
 class Cancelled(Exception):
@@ -111,6 +129,7 @@ class RolloutSettings:
     # "rules": the ablation without it — walks end by distance only, reach / release in the window of their
     # event (or fail after REACH_PATIENCE windows), other interactions after RULE_WINDOWS windows
     threads: int | None = 1  # torch intra-op threads (batch-1 windows: 1 thread 38 ms, 2 threads 72 ms measured)
+    progress_cap: str | None = None  # a PROGRESS_CAPS table: sit / lie down's generator progress capped (issue 12)
 
     def without_guides(self) -> "RolloutSettings":
         """The same settings with every guide off: the model alone (turns on the spot still happen,
@@ -176,6 +195,8 @@ class RolloutEngine:
         if not 0.1 <= settings.speed_m <= LOCOMOTION_LOOKAHEAD:
             raise UserError(f"speed {settings.speed_m:g} m per window is outside 0.1-{LOCOMOTION_LOOKAHEAD:g} "
                             "(what the policy was trained on); choose one in that range")
+        if settings.progress_cap is not None and settings.progress_cap not in PROGRESS_CAPS:
+            raise UserError(f"progress_cap {settings.progress_cap!r} is not one of {', '.join(PROGRESS_CAPS)}")
         if settings.stage_end not in ("scheduler", "rules"):
             raise UserError(f"stage_end {settings.stage_end!r} is not 'scheduler' or 'rules'")
         if settings.threads is not None:
@@ -256,8 +277,8 @@ class RolloutEngine:
                    stage.hand_goal[:2] if stage.hand_goal is not None else None)
         self._set_objects()
         voxels = as_channels(self.voxelizer.dual(origin[:2], yaw, stage.kind, goal_xy, self.data)).astype(np.float32)
-        cond = single_conditions(text, progress, voxels, STAGES.index(stage.kind), hand, has_hand, pelvis,
-                                 has_pelvis, stage.need_scene and self.settings.scene_token)
+        cond = single_conditions(text, self.model_progress(stage, progress), voxels, STAGES.index(stage.kind), hand,
+                                 has_hand, pelvis, has_pelvis, stage.need_scene and self.settings.scene_token)
         t1 = time.perf_counter()
         reach = None
         if self.reach is not None and stage.kind in ("reach", "release") and stage.hand_goal is not None:
@@ -284,6 +305,13 @@ class RolloutEngine:
         state.timings["scheduler_s"] += t3 - t2
         new = sk.from_frame(window[None], origin[None], np.array([yaw]))[0, self.cfg.history:]
         return new, p
+
+    def model_progress(self, stage: Stage, progress: int) -> int:
+        """The progress the generator is given: the count, capped by ``settings.progress_cap``'s table for the
+        motion types it names (``PROGRESS_CAPS``, the module docstring)."""
+        table = PROGRESS_CAPS.get(self.settings.progress_cap or "", {})
+        cap = table.get(stage.motion_type) if stage.kind != LOCOMOTION else None
+        return progress if cap is None else min(progress, cap)
 
     def _hand_target(self, stage: Stage) -> np.ndarray | None:
         """Where the index knuckle should go: the grasp point (reach, before the grasp), or the place
