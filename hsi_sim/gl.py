@@ -62,6 +62,26 @@ def ensure_context_class() -> None:
     gl_context.GLContext = GLContext
 
 
+def revive_egl_display() -> None:
+    """Initialize MuJoCo's EGL display again when another library in this process terminated it.
+
+    MuJoCo's EGL backend initializes one display per process (``mujoco.egl.EGL_DISPLAY``) and keeps
+    it; VTK's off-screen EGL window (pyvista, ``hsi-sim inspect``) calls eglTerminate on the same
+    display when it closes, after which every new MuJoCo renderer fails with EGL_NOT_INITIALIZED.
+    eglInitialize of an initialized display does nothing, of a terminated one restores it."""
+    if current_backend() != "egl" or "mujoco.egl" not in sys.modules:
+        return
+    display = getattr(sys.modules["mujoco.egl"], "EGL_DISPLAY", None)
+    if display is None:
+        return
+    try:
+        from OpenGL import EGL
+
+        EGL.eglInitialize(display, None, None)
+    except Exception:  # noqa: BLE001 - the renderer's own error says what is wrong
+        pass
+
+
 def probe(backend: str, timeout: float = 30.0) -> tuple[bool, str]:
     """Try to open a 64x64 offscreen context with ``backend`` in a fresh process: (works, message)."""
     code = ("import mujoco; m = mujoco.MjModel.from_xml_string('<mujoco/>'); "

@@ -74,3 +74,35 @@ def test_interrupted_video_keeps_frames(tmp_path, scene):
         write_mp4(frames(), tmp_path / "cut.mp4")
     import imageio.v3 as iio
     assert iio.imread(tmp_path / "cut.mp4").shape[0] == 5
+
+
+def test_renders_after_vtk_terminated_the_egl_display():
+    """pyvista's off-screen EGL window (hsi-sim inspect) terminates the process's EGL display when
+    it closes; MuJoCo renderers made after it still work and draw the same picture."""
+    import mujoco
+    import pyvista as pv
+
+    import hsi_sim.render.inspect  # noqa: F401  (VTK's window class from MUJOCO_GL, as hsi-sim inspect sets it)
+    from hsi_sim.render.video import open_renderer
+
+    m = mujoco.MjModel.from_xml_string('<mujoco><worldbody><light pos="0 0 3"/>'
+                                       '<geom type="box" size=".4 .3 .2" rgba="1 0 0 1"/></worldbody></mujoco>')
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+
+    def picture():
+        r = open_renderer(m, 64, 64)
+        cam = mujoco.MjvCamera()
+        cam.lookat[:], cam.distance, cam.elevation = (0, 0, 0), 2.0, -30
+        r.update_scene(d, cam)
+        img = r.render().copy()
+        r.close()
+        return img
+
+    before = picture()
+    plotter = pv.Plotter(off_screen=True, window_size=(64, 64))
+    plotter.add_mesh(pv.Sphere())
+    plotter.screenshot()
+    plotter.close()
+    after = picture()
+    assert before.std() > 0 and np.array_equal(before, after)

@@ -20,7 +20,7 @@ from typing import Callable, Iterable, Iterator
 import mujoco
 import numpy as np
 
-from hsi_sim.gl import NoGLBackend, ensure_context_class, no_backend_message
+from hsi_sim.gl import NoGLBackend, ensure_context_class, no_backend_message, revive_egl_display
 
 
 @dataclass
@@ -51,6 +51,7 @@ def open_renderer(model: mujoco.MjModel, width: int, height: int, max_geom: int 
         model.vis.global_.offheight = max(height, model.vis.global_.offheight)
     try:
         ensure_context_class()
+        revive_egl_display()
         return mujoco.Renderer(model, height=height, width=width, max_geom=max_geom)
     except Exception as exc:  # MuJoCo raises RuntimeError, ImportError or OSError by backend
         raise NoGLBackend(no_backend_message(str(exc).splitlines()[0] if str(exc) else type(exc).__name__)) from exc
