@@ -5,6 +5,7 @@ one-line errors."""
 
 from __future__ import annotations
 
+import json
 import time
 
 import numpy as np
@@ -147,3 +148,47 @@ def test_view_of_a_folder_without_an_episode(tmp_path, capsys):
 
     assert main(["view", str(tmp_path), "--seconds", "1"]) == 2
     assert "without an episode" in capsys.readouterr().err
+
+
+def test_viewer_loop_commands(session, tmp_path):
+    """The viewer's simulation loop without a browser: a floor pick sets the goal, an object pick
+    fills the instruction, Run starts it, playback advances at 30 frames/s, Save and Run checks work."""
+    from viewer.studio import Controller, Loop
+
+    s = session
+    ctl = Controller(scenes=["living_room_01"], scene="living_room_01")
+    loop = Loop(ctl, s, status=tmp_path / "status.json")
+    loop.tick(0.0)
+    ctl.commands.put(("pick", 0, np.array([1.0, -1.0, 0.0])))  # the world body: the floor
+    cup = s.scene.index.objects["cup_0"].body_id
+    ctl.commands.put(("pick", cup, np.zeros(3)))
+    loop.tick(0.0)
+    assert ctl.text == "pick up the cup" and ctl.goal is None  # an object pick replaces a floor goal
+    ctl.commands.put(("pick", 0, np.array([1.0, -1.0, 0.0])))
+    loop.tick(0.0)
+    np.testing.assert_allclose(ctl.goal, [1.0, -1.0])
+    before = s.generated
+    ctl.commands.put(("run", "walk here", ctl.goal.copy()))
+    loop.tick(0.0)
+    assert s.busy, ctl.messages
+    head = s.playhead
+    assert head == before - 1  # playback follows the new instruction from its first frame
+    assert s.wait_idle(120) and s.events[-1].instruction == "walk here", (s.events[-3:], ctl.messages)
+    print(s.events[-1])  # finished, or failed with the rule's reason: the loop's playback is what is tested here
+    assert s.generated > head + 31
+    loop.tick(1.0)  # one second of playback: 30 frames on
+    assert s.playhead == head + 30
+    loop.tick(100.0)  # never past what was generated
+    assert s.playhead == s.generated - 1
+    ctl.commands.put(("save", str(tmp_path / "saved")))
+    ctl.commands.put(("check",))  # waits: one background job at a time, said in the log
+    loop.tick(0.0)
+    loop._worker.join(120)
+    assert (tmp_path / "saved" / "episode.json").is_file()
+    ctl.commands.put(("check",))
+    loop.tick(0.0)
+    loop._worker.join(120)
+    assert ctl.check_lines and ctl.check_lines[0].startswith("success (strict):")
+    loop.write_status(force=True)
+    status = json.loads((tmp_path / "status.json").read_text())
+    assert status["generated"] == s.generated and status["goal"] == [1.0, -1.0]

@@ -319,3 +319,14 @@ def test_goals_stay_on_the_floor_in_several_rooms(office, dining):
         plan = planner.plan(text, at)
         assert plan.stages, text
         _check_floor(planner, plan)
+
+
+def test_walk_to_a_point_while_carrying_names_the_nearest_furniture():
+    """"walk here" with a goal point and an object in hand: every corpus carry text names a
+    destination, so the stage says the furniture nearest the point (this raised StopIteration)."""
+    scene = load_scene("living_room_01")
+    state = CharacterState(np.array([-1.3, -0.6]), 1.15, held="cup_0", hand="right")
+    plan = Planner(scene).plan("walk here", state, np.array([1.0, -1.0]))
+    (stage,) = plan.stages
+    assert stage.motion_type == "carry" and stage.text.startswith("carry the cup to the ")
+    np.testing.assert_allclose(stage.pelvis_goal, [1.0, -1.0])

@@ -63,6 +63,7 @@ class Controller:
     geoms: list = field(default_factory=list)
     rects: dict = field(default_factory=dict)
     messages: list[str] = field(default_factory=list)
+    check_lines: list[str] = field(default_factory=list)  # the last "Run checks" (written by its thread)
     replay: bool = False
     camera: tuple | None = None  # (lookat (3,), distance m, azimuth deg, elevation deg) to apply once
     lite: bool = False  # rendering without shadows, reflections, skybox and haze (software WebGL)
@@ -234,7 +235,7 @@ class Panel:
                 self._rect("check")
                 if ctl.replay:
                     imgui.EndDisabled()
-                for line in info.get("check_lines", []):
+                for line in ctl.check_lines:
                     imgui.TextWrapped(line)
                 imgui.SeparatorText("Log")
                 for line in ctl.messages:
@@ -342,8 +343,8 @@ class Loop:
                 def check():
                     with tempfile.TemporaryDirectory() as tmp:
                         ep = src.save(tmp)
-                    ctl.info = {**ctl.info, "check_lines": [f"success (strict): {ep.meta['success']}"]
-                                + _check_lines(ep.meta.get("checks", {}))}
+                    ctl.check_lines = ([f"success (strict): {ep.meta['success']}"]
+                                       + _check_lines(ep.meta.get("checks", {})))
                     ctl.say("checks done")
                 self._background("checks", check)
         except UserError as e:

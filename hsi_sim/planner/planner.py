@@ -322,7 +322,8 @@ class Planner:
     def _walk_stage(self, w: _World, spot: np.ndarray, target: str | None, to_category: str | None,
                     arrive_m: float | None = None) -> list[Stage]:
         """A locomotion stage to ``spot`` (none when already within ARRIVED m): "carry" texts with
-        an object in hand, "walk" texts otherwise ("walk_free" ones without a destination);
+        an object in hand (to the furniture nearest ``spot`` without a destination: every carry
+        text of the corpus names one), "walk" texts otherwise ("walk_free" ones without a destination);
         ``arrive_m``: its arrival tolerance (Stage.arrive_m)."""
         here = w.state.pelvis_xy
         if np.linalg.norm(spot - here) < ARRIVED:
@@ -334,8 +335,10 @@ class Planner:
             raise UserError(f"cannot reach {what} in {self.scene.name} from ({here[0]:.2f}, {here[1]:.2f}): "
                             "furniture closes every way; choose another target") from None
         held = w.state.held
-        if held is not None:
-            stage = Stage("locomotion", "carry", stage_text("carry", self._cat(held), to_category),
+        if held is not None:  # every carry text names where to: a goal point gets the nearest furniture's word
+            dest = to_category or min((o for o in self.scene.index.objects.values() if not o.dynamic),
+                                      key=lambda o: footprint_distance(spot, o.aabb)).category
+            stage = Stage("locomotion", "carry", stage_text("carry", self._cat(held), dest),
                           target=target, pelvis_goal=spot, arrive_m=arrive_m)
         else:
             stage = Stage("locomotion", "walk", stage_text("walk", to_category) if to_category else stage_text("walk_free"),

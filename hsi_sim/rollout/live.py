@@ -307,6 +307,10 @@ class LiveSession(Playhead):
         except UserError as e:
             self._event("refused", ins, str(e))
             return
+        except Exception as e:  # noqa: BLE001 - a planner fault: reported, the session takes the next instruction
+            self.error = f"{type(e).__name__} while planning: {e}"
+            self._event("error", ins, self.error)
+            return
         self.instructions.append(ins.text)
         self._event("started", ins, f"{len(plan.stages)} stages")
         try:
