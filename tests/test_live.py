@@ -102,6 +102,8 @@ def test_bad_instructions_are_one_line_errors(session):
 
 
 def test_overlays_picking_and_replay(session, tmp_path):
+    import mujoco
+
     from viewer.overlays import LAYERS, MAX_GEOMS, OverlayBuilder
     from viewer.replay import EpisodeReplay
     from viewer.studio import object_instruction
@@ -114,10 +116,13 @@ def test_overlays_picking_and_replay(session, tmp_path):
     ob = OverlayBuilder(scene)
     f = s.frame(s.generated - 1)
     stages = [dict(st, start_xy=s.frame(st["start_frame"]).joints[sk.PELVIS, :2].tolist()) for st in s.stages]
-    geoms, counts = ob.build(set(LAYERS), f.qpos, f.joints, stages[-1], stages, np.array([0.5, 0.5]))
+    data = scene.make_data()
+    data.qpos[:] = f.qpos
+    mujoco.mj_forward(scene.model, data)
+    geoms, counts = ob.build(set(LAYERS), data, f.joints, stages[-1], stages, np.array([0.5, 0.5]))
     assert 50 < len(geoms) <= MAX_GEOMS
     assert set(counts) == {"contacts", "penetrating points"}
-    none, _ = ob.build(set(), f.qpos, f.joints, stages[-1], stages, None)
+    none, _ = ob.build(set(), data, f.joints, stages[-1], stages, None)
     assert none == []
     s.save(tmp_path / "ep")
     r = EpisodeReplay(tmp_path / "ep")

@@ -29,6 +29,7 @@ from hsi_sim.checks.surface import sample_surface, world_points
 from hsi_sim.conditions.voxels import LocalGridSpec, LocalVoxelizer, predictive_centre
 from hsi_sim.render.voxels import CURRENT_RGBA, PREDICTIVE_RGBA, add_grid, add_outline
 from hsi_sim.scene import Scene
+from hsi_sim.scene.format import HUMANOID_PREFIX
 
 LAYERS = ("goal", "voxels", "path", "anchors", "penetration", "contacts")
 MAX_GEOMS = 1000  # Studio's web viewer streams at most 1024 extra geoms
@@ -48,9 +49,8 @@ class OverlayBuilder:
         self.coarse = LocalGridSpec(cells=LocalGridSpec().cells // 2)
         self._surface = None
         self._paths: dict[tuple, np.ndarray] = {}
-        self._data = scene.make_data()
         self._humanoid_bodies = {b for b in range(scene.model.nbody)
-                                 if scene.model.body(b).name.startswith("humanoid/")}
+                                 if scene.model.body(b).name.startswith(HUMANOID_PREFIX)}
 
     # -- primitives -----------------------------------------------------------------------------
     def _geom(self, gtype, size, pos, rgba, mat=EYE) -> mujoco.MjvGeom | None:
@@ -134,11 +134,10 @@ class OverlayBuilder:
             self._sphere(pts[i], 0.012, (1.0, 0.05, 0.05, 1.0))
         return len(inside)
 
-    def contacts(self, qpos: np.ndarray) -> int:
-        """Yellow spheres at the humanoid's MuJoCo contacts for scene qpos ``qpos``; returns their count."""
-        m, d = self.scene.model, self._data
-        d.qpos[:] = qpos
-        mujoco.mj_forward(m, d)
+    def contacts(self, data: mujoco.MjData) -> int:
+        """Yellow spheres at the humanoid's MuJoCo contacts in ``data`` (posed and forwarded by the
+        caller); returns their count."""
+        m, d = self.scene.model, data
         n = 0
         for c in d.contact[: d.ncon]:
             b1, b2 = m.geom_bodyid[c.geom1], m.geom_bodyid[c.geom2]
@@ -148,10 +147,11 @@ class OverlayBuilder:
         return n
 
     # -- all ------------------------------------------------------------------------------------
-    def build(self, layers: set[str], qpos: np.ndarray, joints: np.ndarray, stage: dict | None,
+    def build(self, layers: set[str], data: mujoco.MjData, joints: np.ndarray, stage: dict | None,
               stages: list[dict], goal: np.ndarray | None) -> tuple[list[mujoco.MjvGeom], dict]:
-        """Geoms of the ``layers`` switched on for one frame (scene ``qpos``, generated ``joints``
-        (28, 3), its ``stage`` record) and counts for the panel."""
+        """Geoms of the ``layers`` switched on for one frame (``data``: the scene posed there and
+        forwarded, as the viewer draws it; generated ``joints`` (28, 3); its ``stage`` record) and
+        counts for the panel."""
         self.buf.ngeom = 0
         counts: dict[str, int] = {}
         if "goal" in layers and goal is not None:
@@ -161,9 +161,9 @@ class OverlayBuilder:
         if "path" in layers:
             self.path(stages)
         if "contacts" in layers:
-            counts["contacts"] = self.contacts(qpos)
+            counts["contacts"] = self.contacts(data)
         if "penetration" in layers:
-            counts["penetrating points"] = self.penetration(qpos[self.scene.qpos_index])
+            counts["penetrating points"] = self.penetration(data.qpos[self.scene.qpos_index])
         if "voxels" in layers:
             self.voxels(joints, stage)
         return [copy.deepcopy(self.buf.geoms[i]) for i in range(self.buf.ngeom)], counts

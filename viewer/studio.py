@@ -437,7 +437,7 @@ class Loop:
             if st.get("kind") == "locomotion" and "start_xy" not in st and 0 <= s0 < self.source.generated:
                 st["start_xy"] = self.source.frame(s0).joints[sk.PELVIS, :2].tolist()
         stage = stages[f.stage] if 0 <= f.stage < len(stages) else None
-        geoms, counts = self.overlays.build(ctl.layers, f.qpos, f.joints, stage, stages, ctl.goal)
+        geoms, counts = self.overlays.build(ctl.layers, self.data, f.joints, stage, stages, ctl.goal)
         ctl.geoms = geoms
         ctl.info = {**ctl.info, "overlay_lines": [f"{k}: {v}" for k, v in counts.items()]}
 

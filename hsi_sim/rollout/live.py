@@ -29,9 +29,11 @@ from pathlib import Path
 import numpy as np
 
 from hsi_sim import skeleton as sk
+from hsi_sim import validate
 from hsi_sim.episode.record import Episode, save_episode
 from hsi_sim.errors import UserError
 from hsi_sim.humanoid.retarget import Retargeter
+from hsi_sim.paths import writable_folder
 from hsi_sim.planner.stages import CharacterState
 from hsi_sim.rollout.engine import OUT_FPS, Cancelled, RolloutEngine, RolloutSettings, RolloutState, start_pose
 from hsi_sim.rollout.finish import finish, hand_weights
@@ -39,7 +41,6 @@ from hsi_sim.rollout.policy import Policy, load_policy
 from hsi_sim.rollout.session import (MAX_INSTRUCTION_CHARS, Instruction, check_out_folder, default_start,
                                      episode_meta, hold_last_stage, run_instruction)
 from hsi_sim.scene import Scene, load_scene
-from hsi_sim import validate
 
 IK_CONTEXT = 8  # earlier frames fitted with each window's new ones (the IK's temporal smoothing)
 SEATED_PELVIS_M = 0.65  # an interrupted character whose pelvis is lower than this is taken as seated / lying
@@ -367,8 +368,6 @@ class LiveSession(Playhead):
         ep = finish(self.scene, state, meta, checks=checks, arrive_m=self.engine.settings.arrive_m)
         ep.meta.setdefault("timings", {}).update({"frames": ep.frames,
                                                   "seconds_of_motion": round(ep.frames / OUT_FPS, 2)})
-        from hsi_sim.paths import writable_folder
-
         save_episode(writable_folder(out), ep)
         return ep
 
