@@ -2,7 +2,7 @@
 
     .venv/bin/python scripts/diagnose_goals.py [--policy default] [--corpus data/corpus/eval:12]
         [--corpus data/corpus/default:3] [--per-kind 300] [--eval-records out/eval_final]
-        [--out out/diagnose_goals.json]
+        [--goal-guidance G] [--out out/diagnose_goals.json]
 
 On corpus windows (the training window cache of each ``--corpus PATH:STRIDE``,
 ``train.window_cache``: the windows exactly as training saw them, canonical frame, goals, flags,
@@ -428,6 +428,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--eval-records", type=Path, default=None,
                     help="an `hsi-sim eval --out` folder: its reaching trials split by the corpus's reach "
                          "start distance")
+    ap.add_argument("--goal-guidance", type=float, default=None,
+                    help="guidance scale on the goal (a policy trained with goal dropout; default: its config's)")
     ap.add_argument("--threads", type=int, default=None)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", type=Path, default=Path("out/diagnose_goals.json"))
@@ -436,7 +438,7 @@ def main(argv: list[str] | None = None) -> None:
                               parse_corpus(f"data/corpus/default:{tc.window_stride}")]
     if args.threads:
         torch.set_num_threads(args.threads)
-    policy = load_policy(args.policy, steps=args.steps)
+    policy = load_policy(args.policy, steps=args.steps, goal_guidance=args.goal_guidance)
     gen = policy.generator
     cfg = gen.cfg
     spec = WindowSpec(stride=1, locomotion_goal=cfg.locomotion_goal)

@@ -145,6 +145,7 @@ def test_item_fields(plain):
               "voxels": ((64, 32, 32), torch.float32), "progress": ((), torch.int64), "stage": ((), torch.int64),
               "hand_goal": ((3,), torch.float32), "has_hand_goal": ((), torch.bool),
               "pelvis_goal": ((2,), torch.float32), "has_pelvis_goal": ((), torch.bool),
+              "facing_goal": ((2,), torch.float32), "has_facing_goal": ((), torch.bool),
               "stage_end": ((), torch.float32), "need_scene": ((), torch.bool), "mirrored": ((), torch.bool)}
     assert set(item) == set(shapes) | {"text"}
     for k, (shape, dtype) in shapes.items():

@@ -25,6 +25,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--resume", action="store_true", help="continue from OUT/resume")
     p.add_argument("--steps", type=int, default=None, help="total optimizer steps (overrides the config)")
     p.add_argument("--max-hours", type=float, default=None, help="stop resumably after this wall time")
+    p.add_argument("--init", type=Path, default=None,
+                   help="policy folder whose network this one starts from (fine-tuning; new inputs start at zero)")
     p.add_argument("--workers", type=int, default=2, help="processes for the window cache (default 2)")
 
 
@@ -39,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
     command = "hsi-sim " + " ".join(shlex.quote(a) for a in args.argv)
     try:
         result = train_policy(args.network, args.corpus, args.eval_corpus, args.out, args.preset, args.config_file,
-                              args.resume, args.steps, args.max_hours, args.workers, command)
+                              args.resume, args.steps, args.max_hours, args.workers, command, init=args.init)
     except KeyboardInterrupt:
         print(f"hsi-sim: interrupted; the checkpoint in {args.out} is saved, continue with --resume", file=sys.stderr)
         return 130

@@ -26,7 +26,11 @@ Labels and conditions of a window in segment ``seg``:
   to the segment's goal, so training and rollout see the same thing);
   ``pelvis_goal`` (2,) = the segment's pelvis goal, for locomotion the direction towards it of
   length min(distance, 0.8 m) from the first frame's pelvis (DESIGN.md); both zero, with their
-  flags False, when the segment has none and always for ``hand_held`` stages.
+  flags False, when the segment has none and always for ``hand_held`` stages;
+  ``facing_goal`` (2,) = (cos ψ, sin ψ) of the facing the stage ends in (``FACING_GOALS``: sit
+  down — the heading of the seated key frame; lie down — the yaw of its pelvis→head axis), ψ in the
+  window's frame, with ``has_facing_goal``; zeros / False for every other stage (the rollout gives
+  the anchor's facing, which the corpus's seated and lying key frames follow).
 - ``voxels``: the dual grid (``conditions.voxels``) at the first frame's pelvis and heading, the
   sequence's dynamic objects at their poses of the window's first frame; the predictive grid
   goes to the pelvis goal, else the hand goal's (x, y) (the object), else copies the current
@@ -39,8 +43,8 @@ mirror-symmetric and mirroring commutes with normalization (:func:`mirror_item` 
 normalized items).
 
 Mirroring: the reflection y -> -y of the canonical frame with left and right joints swapped
-(``skeleton.MIRROR``), goals' y negated, the voxel grids' y axis flipped (cell j <-> 31 - j, the
-cell centres are symmetric about the grid's x axis) and the words left / right of the text
+(``skeleton.MIRROR``), goals' y negated (the facing's sine too), the voxel grids' y axis flipped
+(cell j <-> 31 - j, the cell centres are symmetric about the grid's x axis) and the words left / right of the text
 swapped. It maps the canonical window of a sequence to the canonical window of the sequence
 mirrored in its world (the mirrored heading is -heading, 0 for the first frame again), so a
 mirrored item is an item of a mirrored world.
@@ -66,7 +70,7 @@ from hsi_sim.conditions.voxels import (LOCOMOTION_LOOKAHEAD, DynamicStamp, Local
 from hsi_sim.corpus.format import FPS, Corpus, Segment
 from hsi_sim.scene.loader import load_scene
 from hsi_sim.scene.occupancy import OccupancyGrid
-from hsi_sim.vocabulary.stages import HAND_HELD, LOCOMOTION, STAGES
+from hsi_sim.vocabulary.stages import FACING_GOALS, HAND_HELD, LOCOMOTION, STAGES
 
 STATS_FILE = "stats.json"
 STATS_VERSION = 1
@@ -135,6 +139,37 @@ def window_index(corpus: Corpus, spec: WindowSpec = WindowSpec()) -> np.ndarray:
         start = start[(start >= 0) & (start + spec.span <= n)]
         rows.append(np.stack([np.full_like(start, seg.sequence), start, np.full_like(start, k)], axis=1))
     return np.concatenate(rows).astype(np.int64) if rows else np.zeros((0, 3), np.int64)
+
+
+def facing_yaw(pose: np.ndarray, axis: str) -> float:
+    """World yaw (rad) of a pose (28, 3): its heading (``axis`` "heading") or its pelvis→head axis ("body")."""
+    if axis == "heading":
+        return float(sk.heading(pose))
+    d = pose[sk.INDEX["head"], :2] - pose[sk.PELVIS, :2]
+    return float(np.arctan2(d[1], d[0]))
+
+
+def facing_goal(corpus: Corpus, seg: Segment, yaw: float) -> np.ndarray | None:
+    """(cos ψ, sin ψ) of the facing ``seg`` ends in (module docstring), ψ relative to ``yaw``; None
+    for stages without one (or without a key frame)."""
+    axis = FACING_GOALS.get(seg.motion_type)
+    if axis is None or seg.key_frame is None:
+        return None
+    psi = facing_yaw(np.asarray(corpus.sequences[seg.sequence].joints[seg.key_frame], np.float64), axis) - yaw
+    return np.array([np.cos(psi), np.sin(psi)])
+
+
+def facing_goals(corpus: Corpus, index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(facing goals (N, 2) float32, has them (N,) bool) of the windows ``index`` (:func:`window_index` rows)."""
+    out, has = np.zeros((len(index), 2), np.float32), np.zeros(len(index), bool)
+    for i, (s, start, k) in enumerate(index):
+        seg = corpus.segments[int(k)]
+        if seg.motion_type not in FACING_GOALS:
+            continue
+        f = facing_goal(corpus, seg, float(sk.heading(corpus.sequences[int(s)].joints[int(start)])))
+        if f is not None:
+            out[i], has[i] = f, True
+    return out, has
 
 
 def canonical_window(joints: np.ndarray, start: int,
@@ -235,7 +270,9 @@ def mirror_item(item: dict) -> dict:
     flip = torch.tensor([1.0, -1.0, 1.0], dtype=motion.dtype, device=motion.device)
     out["motion"] = motion[..., list(sk.MIRROR), :] * flip
     out["voxels"] = item["voxels"].flip(-1)
-    for key in ("hand_goal", "pelvis_goal"):
+    for key in ("hand_goal", "pelvis_goal", "facing_goal"):
+        if key not in item:
+            continue
         goal = item[key].clone()
         goal[..., 1] = -goal[..., 1]
         out[key] = goal
@@ -325,7 +362,7 @@ class CorpusWindows(Dataset):
     ``motion`` (W, 28, 3) float32 canonical joints (normalized when ``normalize``), ``history_mask``
     (W,) bool, ``voxels`` (64, 32, 32) float32, ``text`` str, ``progress`` int64, ``stage`` int64
     (index into ``format.STAGES``), ``hand_goal`` (3,) / ``pelvis_goal`` (2,) float32 with
-    ``has_hand_goal`` / ``has_pelvis_goal`` bool, ``stage_end`` float32, ``need_scene`` bool,
+    ``has_hand_goal`` / ``has_pelvis_goal`` bool, ``facing_goal`` (2,) with ``has_facing_goal``, ``stage_end`` float32, ``need_scene`` bool,
     ``mirrored`` bool.
 
     ``corpus``: a Corpus or its folder; with a folder the statistics are read from its
@@ -395,9 +432,12 @@ class CorpusWindows(Dataset):
                    else np.asarray(seg.hand_goal)[:2] if seg.hand_goal is not None else None)
         poses = seq.object_pose[start] if seq.object_names else np.zeros((0, 7))
         voxels = as_channels(vox.dual(origin[:2], yaw, seg.stage, goal_xy, adr, poses))
+        facing = facing_goal(self.corpus, seg, yaw)
+        has_facing = facing is not None
+        facing = np.zeros(2) if facing is None else facing
         if flip:
             motion, voxels, text = _mirror_joints(motion), voxels[..., ::-1], swap_sides(text)
-            hand, pelvis = hand * _FLIP_Y, pelvis * _FLIP_Y[:2]
+            hand, pelvis, facing = hand * _FLIP_Y, pelvis * _FLIP_Y[:2], facing * _FLIP_Y[:2]
         motion_t = torch.from_numpy(motion.astype(np.float32))
         if self.normalize:
             motion_t = normalize(motion_t, self.stats)
@@ -414,6 +454,8 @@ class CorpusWindows(Dataset):
             "has_hand_goal": torch.tensor(has_hand),
             "pelvis_goal": torch.from_numpy(pelvis.astype(np.float32)),
             "has_pelvis_goal": torch.tensor(has_pelvis),
+            "facing_goal": torch.from_numpy(facing.astype(np.float32)),
+            "has_facing_goal": torch.tensor(has_facing),
             "stage_end": torch.tensor(float(seg.end_range <= start + self.spec.span - 1), dtype=torch.float32),
             "need_scene": torch.tensor(bool(seg.need_scene)),
             "mirrored": torch.tensor(flip),

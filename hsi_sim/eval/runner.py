@@ -7,8 +7,9 @@ the played skeleton (forward kinematics of the retargeted qpos), as the strict r
 
 Metrics (DESIGN.md): penetration after DIMOS on 10,475 skin points (the floor excluded), foot
 sliding after NeMF (cm per frame at 30 fps), arrival = the final pelvis within ``ARRIVE_M`` of the
-goal; reaching error = index knuckle to target where the reach ended (``checks.success.reach_end``),
-time used = first frame within ``REACHED_M`` from the stage's start, success within ``REACH_OK_M``."""
+goal; reaching (the paper's object reaching: walk towards the object, then reach it) error = index
+knuckle to target where the reach ended (``checks.success.reach_end``), time used = first frame
+within ``REACHED_M`` from the trial's start, success within ``REACH_OK_M``."""
 
 from __future__ import annotations
 
@@ -128,22 +129,40 @@ def locomotion(ctx: Context, trial: dict, row: str, track: Path | None = None) -
 
 
 def reaching(ctx: Context, trial: dict, row: str, track: Path | None = None) -> dict:
-    from hsi_sim.planner.stages import Stage
+    """Walk towards the target and reach it (the planner's plan of the trial's text with the target as
+    its 3-D goal: a walk to a touch spot when it is not within arm's reach, then the reach). Error at
+    the reach's end (its arm apex, ``reach_end``), time used from the trial's start."""
+    from hsi_sim.errors import UserError
+    from hsi_sim.planner.stages import CharacterState
 
-    (scene, _, _), _, _, engine, state = _start(ctx, trial, row)
+    (scene, _, planner), _, _, engine, state = _start(ctx, trial, row)
     target = np.asarray(trial["target"])
-    engine.run(state, [Stage("reach", "reach", trial["text"], hand_goal=target, hand=trial["hand"])])
-    r = state.stages[0]
+    x, y, h = trial["start"]
+    try:
+        plan = planner.plan(trial["text"], CharacterState(np.array([x, y]), math.radians(h)), goal=target)
+    except UserError as e:
+        return {"error": f"planner: {e}", "success": False, "key_frame": 0, "badness": 1e6}
+    for stage in plan.stages:  # one by one: the reach runs from wherever a walk that missed its spot ended
+        engine.run(state, [stage])
+    reach_stage = next(s for s in plan.stages if s.kind == "reach")
+    hand = reach_stage.hand or trial["hand"]
+    ran = [r for r in state.stages if r.stage.kind == "reach"]
     qpos, played = _played(scene, state)
-    finger = played[r.start:, FINGER[trial["hand"]]]
+    finger = played[:, FINGER[hand]]
     d = np.linalg.norm(finger - target, axis=1)
-    k = reach_end(finger, played[r.start:, sk.INDEX["spine3"]], OUT_FPS)
+    start = ran[0].start if ran else len(d) - 1
+    k = start + (reach_end(finger[start:], played[start:, sk.INDEX["spine3"]], OUT_FPS) if ran else 0)
     within = np.flatnonzero(d <= REACHED_M)
     _save_track(track, qpos)
-    return {"error_m": float(d[k]), "success": bool(d[k] <= REACH_OK_M),
+    walks = [r for r in state.stages if r.stage.kind != "reach"]
+    return {"error_m": float(d[k]), "success": bool(ran) and bool(d[k] <= REACH_OK_M),
+            "walked": all(r.success for r in walks),
             "time_s": float(within[0] / OUT_FPS) if len(within) else None, "last_frame_error_m": float(d[-1]),
-            "closest_m": float(d.min()), "engine_success": r.success, "engine_reason": r.reason,
-            "key_frame": int(r.start + k), "badness": float(d[k])}
+            "closest_m": float(d.min()), "reached_stage": bool(ran), "hand": hand,
+            "walk_s": float(sum(r.end - r.start for r in walks) / OUT_FPS),
+            "engine_success": ran[0].success if ran else False,
+            "engine_reason": ran[0].reason if ran else (walks[-1].reason if walks else "nothing ran"),
+            "key_frame": int(k), "badness": float(d[k])}
 
 
 def episode(ctx: Context, trial: dict, row: str, folder: Path | None = None) -> dict:

@@ -60,7 +60,8 @@ def reaching(records: list[dict]) -> dict:
                     "success": stat([float(r["success"]) for r in rs] + [0.0] * len(bad)),
                     "reached": stat([float(r["time_s"] is not None) for r in rs] + [0.0] * len(bad)),
                     "last_frame_error_m": stat([r["last_frame_error_m"] for r in rs]),
-                    "closest_m": stat([r["closest_m"] for r in rs]), "trials": len(rs) + len(bad), "crashed": len(bad)}
+                    "closest_m": stat([r["closest_m"] for r in rs]), "trials": len(rs) + len(bad), "crashed": len(bad),
+                    "walked": stat([float(r.get("walked", True)) for r in rs] + [0.0] * len(bad))}
     out["skipped"] = _skips([r for r in records if r.get("row") in (None, "model_alone")])
     return out
 
@@ -133,17 +134,22 @@ def markdown(results: dict) -> str:
     if "reaching" in results:
         t = results["reaching"]
         lines += ["## Table 2: reaching (start 0.45–1.5 m away, heading ±90° off the target)", "",
+                  "As in the paper's object reaching, the character walks towards the target and reaches it: the "
+                  "planner's plan of the trial's text with the target as its goal (a walk to a touch spot 0.45–0.7 m "
+                  "from it, then the reach; the reach runs from wherever the walk ended; walk arrived = the walk met "
+                  "its 0.12 m arrival). Time used counts from the trial's start. "
                   "error = index knuckle to target where the reach ended (the arm's apex: the knuckle farthest from "
                   "the chest while the hand is at rest, found without the target; the corpus's reach stages go on "
                   "to stand back up, so the stage's last frame is after the withdrawal — its error is the column "
                   "before last); time = first within 0.20 m; success = error ≤ 0.06 m.", "",
-                  "| row | n | error (m) | median error | time used (s) | success | within 0.20 m | error at the stage's last frame | closest approach |",
-                  "|---|---|---|---|---|---|---|---|---|"]
+                  "| row | n | error (m) | median error | time used (s) | success | within 0.20 m | error at the stage's last frame | closest approach | walk arrived |",
+                  "|---|---|---|---|---|---|---|---|---|---|"]
         for row, what in ROWS["reaching"].items():
             r = t[row]
             med = "—" if r["median_error_m"] is None else f"{r['median_error_m']:.3f}"
             lines.append(f"| {row}: {what} | {r['trials']} | {_f(r['error_m'])} | {med} | {_f(r['time_s'], 2)} | "
-                         f"{_f(r['success'], 2)} | {_f(r['reached'], 2)} | {_f(r['last_frame_error_m'])} | {_f(r['closest_m'])} |")
+                         f"{_f(r['success'], 2)} | {_f(r['reached'], 2)} | {_f(r['last_frame_error_m'])} | {_f(r['closest_m'])} | "
+                         f"{_f(r['walked'], 2)} |")
         lines += _skip_lines(t["skipped"])
     if "interaction" in results:
         t = results["interaction"]

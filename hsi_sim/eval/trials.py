@@ -31,6 +31,9 @@ EPISODE_KINDS = ("walk", "sit", "lie", "get_up", "pick_up", "pick_and_place", "m
 NEW_SCENES_SEED = 31337  # `--scenes new`: procedural rooms of this seed (the corpus uses 0 and 7919)
 NEW_SCENES_COUNT = 6
 REACH_START_M = (0.45, 1.5)
+#: how a reaching trial gets there (in its fingerprint): as in the paper's object reaching ("the character
+#: is instructed to walk toward and reach for an object"), the planner's walk to a touch spot, then the reach
+REACH_APPROACH = "walk then reach"
 EPISODE_START_M = (1.5, 4.0)
 
 
@@ -154,7 +157,7 @@ def reaching_trials(scenes: list[str], total: int, seed: int) -> list[dict]:
             side = np.array([-math.sin(heading), math.cos(heading)]) @ (p[:2] - a)  # + : on the start's left
             out.append({"suite": "reaching", "id": tid, "scene": ref, "seed": seed + i, "object": name,
                         "text": TEMPLATES["reach"][0].format(obj=word(cat)), "target": [float(v) for v in p],
-                        "hand": "left" if side > 0.1 else "right",
+                        "hand": "left" if side > 0.1 else "right", "approach": REACH_APPROACH,
                         "start": [float(a[0]), float(a[1]), math.degrees(heading)],
                         "distance_m": float(np.linalg.norm(p[:2] - a))})
     return out

@@ -109,6 +109,36 @@ def load_weights(module: torch.nn.Module, path: Path) -> None:
     module.load_state_dict(tensors)
 
 
+def warm_start(module: torch.nn.Module, path: Path) -> dict[str, list[str]]:
+    """Start ``module`` from another network's weights (fine-tuning after a change of inputs).
+
+    A tensor of the same name and shape is copied; a weight whose input width grew (same leading
+    dims, more columns: a Linear given new input features) gets the old columns and zeros in the new
+    ones, so the network computes what the old one did until training uses the new inputs; anything
+    else keeps its fresh initialization (a UserError when that is half of the tensors or more: not
+    the same network). Returns the names per outcome: copied, widened, fresh."""
+    tensors = read_tensors(path)
+    own = module.state_dict()
+    out: dict[str, list[str]] = {"copied": [], "widened": [], "fresh": []}
+    with torch.no_grad():
+        for name, mine in own.items():
+            old = tensors.get(name)
+            if old is not None and old.shape == mine.shape:
+                mine.copy_(old)
+                out["copied"].append(name)
+            elif (old is not None and old.dim() == mine.dim() == 2 and old.shape[0] == mine.shape[0]
+                  and old.shape[1] < mine.shape[1]):
+                mine.zero_()
+                mine[:, : old.shape[1]] = old
+                out["widened"].append(name)
+            else:
+                out["fresh"].append(name)
+    if 2 * (len(out["copied"]) + len(out["widened"])) < len(own):
+        raise UserError(f"{path} matches only {len(out['copied']) + len(out['widened'])} of this network's "
+                        f"{len(own)} tensors: it is not a warm start for it (another size?)")
+    return out
+
+
 def load_network(folder: str | os.PathLike, kind: str, build) -> tuple[torch.nn.Module, dict]:
     """(module with its weights in eval mode, meta) for ``build(config) -> module``."""
     meta = read_meta(folder, kind)

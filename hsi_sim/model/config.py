@@ -13,6 +13,7 @@ from hsi_sim.errors import UserError
 
 SCENE_INPUTS = ("dual", "single", "walkable")
 SAMPLERS = ("ddpm", "ddim")
+GOAL_FEATURES = ("position", "relative")
 
 
 @dataclass(frozen=True)
@@ -26,7 +27,12 @@ class GeneratorConfig:
     ablations; ``use_progress`` adds the progress-frame embedding to the text (its ablation);
     ``diffusion_steps`` T of training; ``sampler`` / ``sampler_steps`` the default sampling;
     ``text_dropout`` the probability of dropping the text in training (classifier-free guidance);
-    ``locomotion_goal`` what the locomotion goal of a window is (``corpus.windows.WindowSpec``)."""
+    ``locomotion_goal`` what the locomotion goal of a window is (``corpus.windows.WindowSpec``);
+    ``goal_features`` what the goal token sees (``model.goal_encoder``): "position" — the goal
+    points in the window's frame (the paper's), "relative" — also the hand goal from each index
+    knuckle of the last given frame and, for sitting / lying, the facing the body should end in;
+    ``goal_dropout`` the probability of dropping the whole goal in training; ``goal_guidance`` the
+    default scale of guidance on the goal at sampling (``model.generator``; 1 = none)."""
 
     frames: int = 16
     history: int = 2
@@ -49,10 +55,19 @@ class GeneratorConfig:
     sampler_steps: int = 10
     text_dropout: float = 0.1
     locomotion_goal: str = "stage"  # the locomotion goal of the windows: the stage's goal, or "path" sub-goals
+    goal_features: str = "position"  # "position" | "relative" (model.goal_encoder)
+    goal_dropout: float = 0.0
+    goal_guidance: float = 1.0
 
     def __post_init__(self) -> None:
         if self.locomotion_goal not in ("stage", "path"):
             raise UserError(f"locomotion_goal {self.locomotion_goal!r} is not one of stage, path")
+        if self.goal_features not in GOAL_FEATURES:
+            raise UserError(f"goal_features {self.goal_features!r} is not one of {', '.join(GOAL_FEATURES)}")
+        if not 0.0 <= self.goal_dropout < 1.0:
+            raise UserError(f"goal_dropout must be in [0, 1), got {self.goal_dropout}")
+        if self.goal_guidance != 1.0 and self.goal_dropout == 0.0:
+            raise UserError("goal_guidance needs a generator trained with goal_dropout > 0 (it never saw a dropped goal)")
         if self.scene_input not in SCENE_INPUTS:
             raise UserError(f"scene_input {self.scene_input!r} is not one of {', '.join(SCENE_INPUTS)}")
         if self.sampler not in SAMPLERS:
@@ -103,6 +118,7 @@ class TrainConfig:
     mirror: bool = True
     velocity_loss: float = 1.0
     max_hours: float = 0.0  # stop (resumably) after this wall time; 0 = no limit
+    balance: float = 0.0  # draw windows with weight n_type ** -balance (n_type: windows of its motion type); 0 = uniform
 
 
 PRESETS: dict[str, dict] = {

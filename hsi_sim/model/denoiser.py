@@ -9,8 +9,10 @@ joints); the samplers (``hsi_sim.diffusion``) turn predictions into samples.
 Conditions (a dict of tensors, batch first): ``text`` (B, text_dim) sentence embeddings,
 ``progress`` (B,) frames since the stage began (30 fps), ``voxels`` (B, 64, 32, 32), ``stage``
 (B,) int64, ``hand_goal`` (B, 3), ``has_hand_goal`` (B,), ``pelvis_goal`` (B, 2),
-``has_pelvis_goal`` (B,), ``need_scene`` (B,) bool (False: a learned null scene token), and
-optionally ``drop_text`` (B,) bool (classifier-free guidance). :meth:`condition_tokens` is
+``has_pelvis_goal`` (B,), ``need_scene`` (B,) bool (False: a learned null scene token); for
+``goal_features`` "relative" also ``hands_now`` (B, 2, 3) the left / right index knuckle of the
+last given frame and ``facing_goal`` (B, 2) (cos, sin) with ``has_facing_goal`` (B,); optionally
+``drop_text`` / ``drop_goal`` (B,) bool (classifier-free guidance on the text / the goal). :meth:`condition_tokens` is
 computed once per window and reused over all denoising steps."""
 
 from __future__ import annotations
@@ -29,14 +31,18 @@ CONDITION_TOKENS = 4
 
 def single_conditions(text: np.ndarray, progress: int, voxels: np.ndarray, stage: int, hand_goal: np.ndarray,
                       has_hand_goal: bool, pelvis_goal: np.ndarray, has_pelvis_goal: bool,
-                      need_scene: bool) -> dict[str, torch.Tensor]:
-    """The condition dict (module docstring) of one window, as a batch of one, from numpy values."""
+                      need_scene: bool, facing_goal: np.ndarray | None = None) -> dict[str, torch.Tensor]:
+    """The condition dict (module docstring) of one window, as a batch of one, from numpy values;
+    ``facing_goal`` (cos, sin) in the window's frame or None (``hands_now`` is the sampler's: it
+    comes from the history)."""
     def b(a, dtype=torch.float32) -> torch.Tensor:
         return torch.as_tensor(np.asarray(a), dtype=dtype)[None]
     return {"text": b(text), "progress": b(progress, torch.int64), "voxels": b(voxels),
             "stage": b(stage, torch.int64), "hand_goal": b(hand_goal), "has_hand_goal": b(has_hand_goal, torch.bool),
             "pelvis_goal": b(pelvis_goal), "has_pelvis_goal": b(has_pelvis_goal, torch.bool),
-            "need_scene": b(need_scene, torch.bool)}
+            "need_scene": b(need_scene, torch.bool),
+            "facing_goal": b(np.zeros(2) if facing_goal is None else facing_goal),
+            "has_facing_goal": b(facing_goal is not None, torch.bool)}
 
 
 class MotionDenoiser(nn.Module):
@@ -49,7 +55,7 @@ class MotionDenoiser(nn.Module):
         self.text = TextProgressToken(cfg.text_dim, w, cfg.use_progress)
         self.scene = SceneEncoder(cfg)
         self.null_scene = nn.Parameter(torch.zeros(w))
-        self.goal = GoalEncoder(w)
+        self.goal = GoalEncoder(w, cfg.goal_features)
         self.time = nn.Sequential(nn.Linear(w, w), nn.SiLU(), nn.Linear(w, w))
         self.motion_in = nn.Linear(d, w)
         self.given = nn.Embedding(2, w)
@@ -67,7 +73,8 @@ class MotionDenoiser(nn.Module):
         scene = self.scene(cond["voxels"])
         scene = torch.where(cond["need_scene"][:, None], scene, self.null_scene.to(scene.dtype).expand_as(scene))
         goal = self.goal(cond["stage"], cond["hand_goal"], cond["has_hand_goal"], cond["pelvis_goal"],
-                         cond["has_pelvis_goal"])
+                         cond["has_pelvis_goal"], cond.get("hands_now"), cond.get("facing_goal"),
+                         cond.get("has_facing_goal"), cond.get("drop_goal"))
         return torch.stack([text, scene, goal], dim=1)
 
     def forward(self, x_t: torch.Tensor, t: torch.Tensor, tokens: torch.Tensor | dict) -> torch.Tensor:

@@ -3,7 +3,9 @@
 :meth:`MotionGenerator.sample` takes the canonical history (B, H, 28, 3) in metres and the
 conditions (``denoiser`` docstring) and returns the canonical window (B, W, 28, 3) in metres whose
 first H frames are the history exactly. Classifier-free guidance on the text:
-x0 = x0(∅) + s · (x0(text) − x0(∅)) for ``guidance`` s ≠ 1."""
+x0 = x0(∅) + s · (x0(text) − x0(∅)) for ``guidance`` s ≠ 1; on the goal (a policy trained with
+``goal_dropout``): x0 = x0(no goal) + g · (x0 − x0(no goal)) for ``goal_guidance`` g ≠ 1 (default
+the config's), applied after the text's. The "relative" goal's ``hands_now`` is taken from the history here."""
 
 from __future__ import annotations
 
@@ -12,6 +14,7 @@ import os
 import numpy as np
 import torch
 
+from hsi_sim import skeleton as sk
 from hsi_sim.diffusion.samplers import Guide, make_sampler
 from hsi_sim.diffusion.schedule import NoiseSchedule
 from hsi_sim.errors import UserError
@@ -20,11 +23,16 @@ from hsi_sim.model.config import GeneratorConfig
 from hsi_sim.model.denoiser import MotionDenoiser
 
 
+def hands_now(history: torch.Tensor) -> torch.Tensor:
+    """(B, 2, 3): the left and right index knuckles of the last frame of canonical history (B, H, 28, 3), m."""
+    return history[:, -1, list(sk.INDEX_FINGERS)]
+
+
 class MotionGenerator:
     """A trained (or fresh) denoiser with its sampling settings and motion statistics."""
 
     def __init__(self, network: MotionDenoiser, stats: dict, sampler: str | None = None, steps: int | None = None,
-                 guidance: float = 1.0, guide_steps: int = 0) -> None:
+                 guidance: float = 1.0, guide_steps: int = 0, goal_guidance: float | None = None) -> None:
         cfg = network.cfg
         self.network, self.cfg = network.eval(), cfg
         self.mean = torch.as_tensor(np.asarray(stats["mean"]), dtype=torch.float32)
@@ -37,6 +45,7 @@ class MotionGenerator:
                             f"leave --steps out for its {cfg.sampler_steps}")
         self.sampler = make_sampler(name, self.schedule, steps, guide_steps)
         self.guidance = float(guidance)
+        self.goal_guidance = float(cfg.goal_guidance if goal_guidance is None else goal_guidance)
 
     source: str = "this generator"  # what to name when its output is unusable
 
@@ -63,15 +72,21 @@ class MotionGenerator:
         hist = self.normalize(torch.as_tensor(np.asarray(history), dtype=torch.float32))
         b = hist.shape[0]
         hist = hist.reshape(b, cfg.history, -1)
+        cond = {**cond, "hands_now": hands_now(torch.as_tensor(np.asarray(history), dtype=torch.float32))}
         tokens = self.network.condition_tokens(cond)
         if self.guidance != 1.0:
             null = self.network.condition_tokens({**cond, "drop_text": torch.ones(b, dtype=torch.bool)})
+        if self.goal_guidance != 1.0:
+            no_goal = self.network.condition_tokens({**cond, "drop_goal": torch.ones(b, dtype=torch.bool)})
 
         def denoise(x: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
             x0 = self.network(x, t, tokens)
             if self.guidance != 1.0:
                 x0_null = self.network(x, t, null)
                 x0 = x0_null + self.guidance * (x0 - x0_null)
+            if self.goal_guidance != 1.0:
+                x0_free = self.network(x, t, no_goal)
+                x0 = x0_free + self.goal_guidance * (x0 - x0_free)
             return x0
 
         x0 = self.sampler.sample(denoise, (b, cfg.frames, cfg.joints * 3), hist, generator, guide)

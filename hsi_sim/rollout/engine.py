@@ -70,7 +70,7 @@ from hsi_sim.rollout.objects import LEVEL_M, ObjectTracker
 from hsi_sim.rollout.policy import Policy
 from hsi_sim.scene import Scene
 from hsi_sim.scene.navigation import off_path, steering_point
-from hsi_sim.vocabulary.stages import LOCOMOTION, STAGES
+from hsi_sim.vocabulary.stages import FACING_GOALS, LOCOMOTION, STAGES
 from hsi_sim.vocabulary.texts import TEMPLATES
 
 OUT_FPS = 30.0
@@ -278,7 +278,8 @@ class RolloutEngine:
         self._set_objects()
         voxels = as_channels(self.voxelizer.dual(origin[:2], yaw, stage.kind, goal_xy, self.data)).astype(np.float32)
         cond = single_conditions(text, self.model_progress(stage, progress), voxels, STAGES.index(stage.kind), hand,
-                                 has_hand, pelvis, has_pelvis, stage.need_scene and self.settings.scene_token)
+                                 has_hand, pelvis, has_pelvis, stage.need_scene and self.settings.scene_token,
+                                 self._facing_input(stage, yaw))
         t1 = time.perf_counter()
         reach = None
         if self.reach is not None and stage.kind in ("reach", "release") and stage.hand_goal is not None:
@@ -305,6 +306,15 @@ class RolloutEngine:
         state.timings["scheduler_s"] += t3 - t2
         new = sk.from_frame(window[None], origin[None], np.array([yaw]))[0, self.cfg.history:]
         return new, p
+
+    def _facing_input(self, stage: Stage, yaw: float) -> np.ndarray | None:
+        """The facing goal (cos, sin) in the window's frame: the anchor's facing for the motion types of
+        ``FACING_GOALS`` (seated: the seat's front; lying: the bed's pelvis→head axis), else None."""
+        anchor = self._anchors.get(stage.anchor_site or "")
+        if stage.motion_type not in FACING_GOALS or anchor is None:
+            return None
+        psi = float(anchor.facing) - yaw
+        return np.array([np.cos(psi), np.sin(psi)])
 
     def model_progress(self, stage: Stage, progress: int) -> int:
         """The progress the generator is given: the count, capped by ``settings.progress_cap``'s table for the

@@ -58,9 +58,11 @@ def resolve_policy(name_or_path: str | os.PathLike | None) -> Path:
 
 
 def load_policy(name_or_path: str | os.PathLike | None = None, sampler: str | None = None, steps: int | None = None,
-                guidance: float = 1.0, guide_steps: int = 0) -> Policy:
+                guidance: float = 1.0, guide_steps: int = 0, goal_guidance: float | None = None) -> Policy:
+    """The policy folder's networks; ``goal_guidance`` None: the generator config's scale."""
     folder = resolve_policy(name_or_path)
-    generator = MotionGenerator.load(folder, sampler=sampler, steps=steps, guidance=guidance, guide_steps=guide_steps)
+    generator = MotionGenerator.load(folder, sampler=sampler, steps=steps, guidance=guidance, guide_steps=guide_steps,
+                                     goal_guidance=goal_guidance)
     scheduler, stats = None, None
     if (folder / "scheduler.json").is_file():
         scheduler, meta = load_network(folder, "scheduler", StageScheduler)

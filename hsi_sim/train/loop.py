@@ -6,7 +6,8 @@ Randomness is a pure function of (seed, step): the batch rows and paraphrases co
 pair, dropout from ``torch.manual_seed``; so a resumed run continues the same sequence.
 
 Output folder: ``KIND.safetensors`` + ``KIND.json`` (EMA weights, the policy), ``KIND_log.jsonl``
-(one JSON line per log / validation), ``resume/KIND/state.*`` (raw weights, EMA, optimizer, step)."""
+(one JSON line per log / validation), ``resume/KIND/state.*`` (raw weights, EMA, optimizer, step).
+``init``: a network's safetensors file to start from (``checkpoint.warm_start``) when not resuming."""
 
 from __future__ import annotations
 
@@ -23,7 +24,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from hsi_sim.model.checkpoint import save_network
+from hsi_sim.model.checkpoint import save_network, warm_start
 from hsi_sim.model.config import TrainConfig, to_dict
 from hsi_sim.train.state import load_state, save_state
 from hsi_sim.train.window_cache import WindowBatches
@@ -74,7 +75,7 @@ def _to(batch: dict, device: torch.device) -> dict:
 
 def train(task, train: WindowBatches, val: WindowBatches, stats: dict, out: str | os.PathLike, cfg: TrainConfig,
           resume: bool = False, info: dict | None = None, progress: bool = True,
-          on_checkpoint=None) -> RunResult:
+          on_checkpoint=None, init: Path | None = None) -> RunResult:
     """Train ``task``'s network on ``train`` batches; see the module docstring."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -82,13 +83,18 @@ def train(task, train: WindowBatches, val: WindowBatches, stats: dict, out: str 
     device = torch.device(f"cuda:{int(os.environ.get('LOCAL_RANK', 0))}" if torch.cuda.is_available() else "cpu")
     torch.manual_seed(cfg.seed)
     model = task.build().to(device)
+    resume_dir = out / "resume"
+    resuming = resume and (resume_dir / task.kind / "state.json").is_file()
+    if init is not None and not resuming:
+        started = warm_start(model, Path(init))
+        if info is not None:
+            info = {**info, "init": str(init), "init_widened": started["widened"], "init_fresh": started["fresh"]}
     ema = copy.deepcopy(model).eval()
     for p in ema.parameters():
         p.requires_grad_(False)
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
-    resume_dir = out / "resume"
     step, spent = 0, 0.0
-    if resume and (resume_dir / task.kind / "state.json").is_file():
+    if resuming:
         meta = load_state(resume_dir / task.kind, model, ema, opt)
         step, spent = int(meta["step"]), float(meta.get("seconds", 0.0))
     net = model
@@ -125,7 +131,7 @@ def train(task, train: WindowBatches, val: WindowBatches, stats: dict, out: str 
             if cfg.max_hours and time.time() - start_wall > cfg.max_hours * 3600:
                 break
             rng = np.random.default_rng([cfg.seed, step])
-            rows = rng.integers(0, len(train), cfg.batch * world)[rank::world]
+            rows = train.rows(rng, cfg.batch * world)[rank::world]
             batch = _to(train.batch(rows, rng), device)
             gen = torch.Generator().manual_seed(cfg.seed * 1_000_003 + step)
             torch.manual_seed(cfg.seed * 7919 + step)

@@ -25,7 +25,7 @@ from hsi_sim.model.config import load_config, to_dict
 from hsi_sim.train.loop import RunResult, distributed, train
 from hsi_sim.train.model_card import write_model_card
 from hsi_sim.train.tasks import GeneratorTask, SchedulerTask
-from hsi_sim.train.window_cache import WindowBatches, open_corpus, window_cache
+from hsi_sim.train.window_cache import WindowBatches, balanced_weights, open_corpus, window_cache
 
 KINDS = ("generator", "scheduler")
 START_POSE = "start_pose.json"
@@ -47,10 +47,16 @@ def write_start_pose(corpus: Corpus, out: str | os.PathLike) -> Path:
 def train_policy(kind: str, corpus: str | os.PathLike, eval_corpus: str | os.PathLike, out: str | os.PathLike,
                  preset: str = "default", config_file: str | None = None, resume: bool = False,
                  steps: int | None = None, max_hours: float | None = None, workers: int = 2,
-                 command: str | None = None, progress: bool = True) -> RunResult:
+                 command: str | None = None, progress: bool = True,
+                 init: str | os.PathLike | None = None) -> RunResult:
     if kind not in KINDS:
         raise UserError(f"unknown network {kind!r}; train one of: {', '.join(KINDS)}")
     corpus, eval_corpus, out = Path(corpus), Path(eval_corpus), Path(out)
+    init_file = None
+    if init is not None:
+        init_file = Path(init) / f"{kind}.safetensors"
+        if not init_file.is_file():
+            raise UserError(f"--init {init}: no {init_file.name} there; give a policy folder with a trained {kind}")
     train_corpus, _ = open_corpus(corpus)  # our corpus or a LINGO release; a clear error otherwise
     open_corpus(eval_corpus)
     cfgs = load_config(preset, config_file)
@@ -72,6 +78,8 @@ def train_policy(kind: str, corpus: str | os.PathLike, eval_corpus: str | os.Pat
         torch.distributed.barrier()
     if resume and (out / f"{kind}.json").is_file():
         stats = read_meta(out, kind)["stats"]
+    elif init is not None:  # the weights expect the statistics they were trained with
+        stats = read_meta(init, kind)["stats"]
     else:
         stats = compute_stats(train_corpus, WindowSpec(stride=tcfg.window_stride))
     if kind == "generator":
@@ -85,14 +93,19 @@ def train_policy(kind: str, corpus: str | os.PathLike, eval_corpus: str | os.Pat
             "parameters": int(sum(p.numel() for p in task.build().parameters())),
             "machine": f"{platform.machine()}, {os.cpu_count()} CPU cores"
                        + (f", {torch.cuda.get_device_name(0)}" if torch.cuda.is_available() else ""),
-            "torch": torch.__version__, "cache_seconds": round(time.time() - t0, 1)}
+            "torch": torch.__version__, "cache_seconds": round(time.time() - t0, 1),
+            **({"init": str(init)} if init is not None else {})}
     out.mkdir(parents=True, exist_ok=True)
     if rank == 0 and not (out / START_POSE).is_file():
         write_start_pose(train_corpus, out)
-    train_batches = WindowBatches(train_data, stats, mirror=tcfg.mirror)
-    val_batches = WindowBatches(val_data, stats, mirror=False)
+    history = getattr(net_cfg, "history", 2)
+    train_batches = WindowBatches(train_data, stats, mirror=tcfg.mirror, history=history)
+    val_batches = WindowBatches(val_data, stats, mirror=False, history=history)
+    train_batches.set_weights(balanced_weights(train_data["segment"], [seg.motion_type for seg in train_corpus.segments],
+                                               tcfg.balance))
 
     def card(step: int, seconds: float, validation: dict) -> None:
         write_model_card(out)
 
-    return train(task, train_batches, val_batches, stats, out, tcfg, resume, info, progress, on_checkpoint=card)
+    return train(task, train_batches, val_batches, stats, out, tcfg, resume, info, progress, on_checkpoint=card,
+                 init=init_file)

@@ -3,7 +3,8 @@
 :class:`GeneratorTask` — x0-prediction diffusion loss on the generated frames:
   L = ‖x̂0 − x0‖² over frames H..W−1 + λ_vel ‖Δx̂0 − Δx0‖² over the frame differences from H−1 on,
   with x_t = √ᾱ_t x0 + √(1 − ᾱ_t) ε, t ~ U{1..T}, and x_t's history frames set to x0's (clean, as
-  in sampling); the text is dropped with probability ``text_dropout`` (classifier-free guidance).
+  in sampling); the text is dropped with probability ``text_dropout`` and, independently, the whole
+  goal with probability ``goal_dropout`` (classifier-free guidance on either).
   Validation: the same loss at fixed (t, ε) on the eval windows, and the error (m, mean per joint)
   of few-step samples against the data.
 :class:`SchedulerTask` — BCE on ``stage_end`` with the positives weighted by neg / pos; validation:
@@ -46,12 +47,12 @@ class GeneratorTask:
         return MotionDenoiser(self.cfg)
 
     def _loss(self, model: MotionDenoiser, batch: dict, t: torch.Tensor, noise: torch.Tensor,
-              drop: torch.Tensor) -> torch.Tensor:
+              drop: torch.Tensor, drop_goal: torch.Tensor | None = None) -> torch.Tensor:
         h = self.cfg.history
         x0 = batch["motion"]
         x_t = self.schedule.q_sample(x0, t, noise)
         x_t[:, :h] = x0[:, :h]
-        pred = model(x_t, t, {**batch, "drop_text": drop})
+        pred = model(x_t, t, {**batch, "drop_text": drop, "drop_goal": drop_goal})
         loss = F.mse_loss(pred[:, h:], x0[:, h:])
         if self.velocity_loss > 0:
             loss = loss + self.velocity_loss * F.mse_loss(pred[:, h:] - pred[:, h - 1:-1], x0[:, h:] - x0[:, h - 1:-1])
@@ -62,7 +63,8 @@ class GeneratorTask:
         t = torch.randint(1, self.cfg.diffusion_steps + 1, (b,), generator=gen)
         noise = torch.randn(batch["motion"].shape, generator=gen)
         drop = torch.rand(b, generator=gen) < self.cfg.text_dropout
-        return self._loss(model, batch, t, noise, drop)
+        drop_goal = torch.rand(b, generator=gen) < self.cfg.goal_dropout if self.cfg.goal_dropout > 0 else None
+        return self._loss(model, batch, t, noise, drop, drop_goal)
 
     @torch.no_grad()
     def validate(self, model: MotionDenoiser, batches: WindowBatches, stats: dict) -> dict[str, float]:

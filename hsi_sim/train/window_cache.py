@@ -4,7 +4,8 @@ A corpus is one of our corpus folders or a LINGO release folder (``corpus.lingo`
 
 :func:`window_cache` turns every ``stride``-th window of a corpus (``corpus.windows``) into
 arrays: raw canonical motion (N, W, 28, 3) float32 metres, the dual voxels bit-packed (N, 8192)
-uint8, progress, stage, goals and flags, the scheduler label, and the segment of each window.
+uint8, progress, stage, goals and flags, the scheduler label, and the segment of each window. The
+facing goals (``corpus.windows.facing_goals``, cheap) are computed from the corpus on every load.
 The segments' paraphrases become ids into one text table, with each text's left/right-swapped
 twin (for mirroring) and the table's sentence embeddings. The arrays are saved under
 ``<cache>/windows/<key>.npz`` (key: the corpus files, the window spec, the encoder, the cache
@@ -30,7 +31,7 @@ from tqdm import tqdm
 from hsi_sim import paths
 from hsi_sim import skeleton as sk
 from hsi_sim.corpus.format import Corpus
-from hsi_sim.corpus.windows import CorpusWindows, WindowSpec, swap_sides
+from hsi_sim.corpus.windows import CorpusWindows, WindowSpec, facing_goals, swap_sides, window_index
 from hsi_sim.errors import UserError
 
 CACHE_VERSION = 1
@@ -134,7 +135,7 @@ def window_cache(folder: str | os.PathLike, stride: int, workers: int = 2, encod
         with np.load(path, allow_pickle=False) as z:
             data = {k: z[k] for k in z.files}
         data["texts"] = json.loads(str(data.pop("texts_json")))
-        return data
+        return _with_facing(data, folder, spec)
 
     ds = _dataset(str(folder), spec)
     n = len(ds)
@@ -166,14 +167,37 @@ def window_cache(folder: str | os.PathLike, stride: int, workers: int = 2, encod
     np.savez(tmp, texts_json=np.asarray(json.dumps(texts)), **data)
     os.replace(tmp, path)
     data["texts"] = texts
+    return _with_facing(data, folder, spec)
+
+
+def _with_facing(data: dict, folder: Path, spec: WindowSpec) -> dict:
+    corpus, _ = open_corpus(folder)
+    index = window_index(corpus, spec)
+    if len(index) != len(data["motion"]) or not np.array_equal(index[:, 2], data["segment"]):
+        raise UserError(f"the window cache of {folder} does not match its corpus; delete "
+                        f"{paths.cache_dir() / 'windows'} and train again")
+    data["facing_goal"], data["has_facing_goal"] = facing_goals(corpus, index)
     return data
+
+
+def balanced_weights(segment: np.ndarray, motion_types: list[str], balance: float) -> np.ndarray | None:
+    """Draw probabilities (N,) of windows whose segments are ``segment``: each window weighs
+    n_type ** -balance, n_type the windows of its segment's motion type (0: None, uniform; 1: every
+    motion type drawn equally often)."""
+    if balance == 0:
+        return None
+    kinds = np.asarray(motion_types)[segment]
+    _, inverse, counts = np.unique(kinds, return_inverse=True, return_counts=True)
+    w = counts[inverse].astype(np.float64) ** -float(balance)
+    return w / w.sum()
 
 
 class WindowBatches:
     """Batches of cached windows as the model's inputs (see the module docstring)."""
 
-    def __init__(self, data: dict[str, np.ndarray], stats: dict, mirror: bool = False) -> None:
-        self.data, self.mirror = data, mirror
+    def __init__(self, data: dict[str, np.ndarray], stats: dict, mirror: bool = False, history: int = 2) -> None:
+        self.data, self.mirror, self.history = data, mirror, int(history)
+        self._cdf: np.ndarray | None = None
         self.mean = np.asarray(stats["mean"], np.float32)
         self.std = np.asarray(stats["std"], np.float32)
         self.n = len(data["motion"])
@@ -181,6 +205,16 @@ class WindowBatches:
 
     def __len__(self) -> int:
         return self.n
+
+    def set_weights(self, weights: np.ndarray | None) -> None:
+        """Draw :meth:`rows` with these probabilities (N,) instead of uniformly (None)."""
+        self._cdf = None if weights is None else np.cumsum(np.asarray(weights, np.float64) / np.sum(weights))
+
+    def rows(self, rng: np.random.Generator, count: int) -> np.ndarray:
+        """``count`` window rows drawn with replacement: uniformly, or by :meth:`set_weights`."""
+        if self._cdf is None:
+            return rng.integers(0, self.n, count)
+        return np.minimum(np.searchsorted(self._cdf, rng.random(count), side="right"), self.n - 1)
 
     def batch(self, rows: np.ndarray, rng: np.random.Generator) -> dict[str, torch.Tensor]:
         d, rows = self.data, np.asarray(rows, np.int64)
@@ -191,12 +225,17 @@ class WindowBatches:
         lo, hi = d["text_offsets"][seg], d["text_offsets"][seg + 1]
         text = d["text_ids"][lo + (rng.random(b) * (hi - lo)).astype(np.int64)]
         hand, pelvis = d["hand_goal"][rows].copy(), d["pelvis_goal"][rows].copy()
+        facing = d["facing_goal"][rows].copy() if "facing_goal" in d else np.zeros((b, 2), np.float32)
+        has_facing = d["has_facing_goal"][rows] if "has_facing_goal" in d else np.zeros(b, bool)
+        hands = d["motion"][rows, self.history - 1][:, list(sk.INDEX_FINGERS)].copy()
         flip = (rng.random(b) < 0.5) if self.mirror else np.zeros(b, bool)
         if flip.any():
             motion[flip] = motion[flip][:, :, list(sk.MIRROR)] * np.array([1.0, -1.0, 1.0], np.float32)
             voxels[flip] = voxels[flip][..., ::-1]
             hand[flip, 1] *= -1
             pelvis[flip, 1] *= -1
+            facing[flip, 1] *= -1
+            hands[flip] = hands[flip][:, ::-1] * np.array([1.0, -1.0, 1.0], np.float32)  # left <-> right, y -> -y
             text[flip] = d["text_swapped"][text[flip]]
         return {
             "motion": torch.from_numpy(np.ascontiguousarray(motion, np.float32)).reshape(b, motion.shape[1], -1),
@@ -209,6 +248,9 @@ class WindowBatches:
             "has_hand_goal": torch.from_numpy(d["has_hand_goal"][rows].astype(bool)),
             "pelvis_goal": torch.from_numpy(pelvis.astype(np.float32)),
             "has_pelvis_goal": torch.from_numpy(d["has_pelvis_goal"][rows].astype(bool)),
+            "facing_goal": torch.from_numpy(facing.astype(np.float32)),
+            "has_facing_goal": torch.from_numpy(np.asarray(has_facing, bool)),
+            "hands_now": torch.from_numpy(np.ascontiguousarray(hands, np.float32)),
             "need_scene": torch.from_numpy(d["need_scene"][rows].astype(bool)),
             "stage_end": torch.from_numpy(d["stage_end"][rows].astype(np.float32)),
         }

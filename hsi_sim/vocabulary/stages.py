@@ -6,3 +6,7 @@ from __future__ import annotations
 
 LOCOMOTION, REACH, SCENE_INTERACTION, HAND_HELD, RELEASE = "locomotion", "reach", "scene_interaction", "hand_held", "release"
 STAGES = (LOCOMOTION, REACH, SCENE_INTERACTION, HAND_HELD, RELEASE)
+
+#: motion type -> the body axis whose yaw its facing goal gives (``corpus.windows.facing_goal``): seated, the
+#: heading; lying, the pelvis→head axis. The rollout gives the anchor's facing for these.
+FACING_GOALS = {"sit_down": "heading", "lie_down": "body"}
