@@ -97,3 +97,39 @@ def test_turn_on_the_spot_steps_to_the_new_heading():
     assert abs((end_yaw - (0.3 + 2.6) + np.pi) % (2 * np.pi) - np.pi) < np.deg2rad(5)
     assert np.linalg.norm(piece.joints[-1, 0, :2] - start[0, :2]) < 0.25  # on the spot
     assert _bone_std_mm(piece.joints) < 1.0 and piece.joints[:, :, 2].min() > -0.01
+
+
+def test_focused_sequence_favours_the_chosen_motion_types():
+    from collections import Counter
+
+    from hsi_sim.corpus.build import ACTIVITIES, ACTIVITY_P, FOCUS_SHARE, activity_weights, build_one, focus_motions
+    from hsi_sim.errors import UserError
+
+    with pytest.raises(UserError, match="unknown motion type 'fly' for --focus; known: .*sit_down"):
+        focus_motions(["sit_down", "fly"])
+    assert focus_motions(["reach", "sit_down", "reach"]) == ("sit_down", "reach") and focus_motions([]) is None
+    np.testing.assert_array_equal(activity_weights(None, set()), ACTIVITY_P)
+    p = dict(zip(ACTIVITIES, activity_weights(("sit_down", "lie_down"), set(ACTIVITIES) - {"lie"})))
+    assert p["lie"] == 0.0 and p["sit"] == pytest.approx(FOCUS_SHARE) and sum(p.values()) == pytest.approx(1.0)
+
+    corpus = build_one(0, "bedroom_01", seed=11, split="train", seconds=(60.0, 61.0),
+                       focus=["sit_down", "lie_down", "reach"])
+    seq, segs = corpus.sequences[0], corpus.segments
+    assert seq.source.endswith("focus sit_down lie_down reach") and seq.frames >= 60 * 30
+    assert segs[0].start <= 1 and segs[-1].end == seq.frames
+    assert all(a.end == b.start for a, b in zip(segs[:-1], segs[1:]))
+    motions = Counter(s.motion_type for s in segs)
+    interactions = sum(v for k, v in motions.items() if k not in ("walk", "turn"))
+    assert motions["sit_down"] + motions["lie_down"] + motions["reach"] >= 3
+    assert sum(motions[m] for m in ("sit_down", "stand_up", "lie_down", "get_up", "reach")) >= 0.6 * interactions
+    for k, s in enumerate(segs):  # multi-stage: walked to, and the stage after it
+        if s.motion_type in ("sit_down", "lie_down"):
+            assert segs[k - 1].motion_type == "walk"
+            assert segs[k + 1].motion_type == {"sit_down": "stand_up", "lie_down": "get_up"}[s.motion_type]
+        if s.motion_type == "reach":
+            hand = s.right_hand if s.right_hand is not None else s.left_hand
+            finger = seq.joints[hand, 24 if s.left_hand is not None else 26]
+            assert np.linalg.norm(finger - np.array(s.hand_goal)) < 0.08 and 0.3 <= s.hand_goal[2] <= 1.5
+        if s.motion_type == "sit_down":
+            assert np.linalg.norm(seq.joints[s.key_frame, 0, :2] - np.array(s.pelvis_goal)) < 0.1
+    assert np.linalg.norm(np.diff(seq.joints[:, 0], axis=0), axis=1).max() < 0.1

@@ -19,6 +19,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     b.add_argument("--seed", type=int, default=0)
     b.add_argument("--workers", type=int, default=1, help="processes (default 1)")
     b.add_argument("--generated", type=int, default=8, help="procedural rooms added to the library's (default 8)")
+    b.add_argument("--focus", nargs="+", metavar="MOTION",
+                   help="favour the activities that make these motion types (e.g. sit_down lie_down reach), "
+                        "approached in varied ways, in the scenes that afford them")
+    m = sub.add_parser("merge", help="concatenate corpora into one", description="Concatenate corpora (their "
+                       "sequences, segments and arrays, in the order given) into one corpus folder.")
+    m.add_argument("folders", type=Path, nargs="+", metavar="CORPUS", help="corpus folders, two or more")
+    m.add_argument("--out", type=Path, required=True, help="the merged corpus's folder")
     i = sub.add_parser("info", help="summarize a corpus")
     i.add_argument("folder", type=Path)
     st = sub.add_parser("stats", help="quality statistics (foot sliding, penetration, hand-object gap, ...)")
@@ -54,14 +61,21 @@ def run(args: argparse.Namespace) -> int:
         print(f"{path}: {len(motions)} motion types")
         return 0
     if args.corpus_command == "build":
-        from hsi_sim.corpus.build import build_corpus
+        from hsi_sim.corpus.build import build_corpus, focus_motions
         from hsi_sim.paths import mocap_root
 
+        focus_motions(args.focus)  # a bad name is reported before anything else
         if mocap_root() is None:
             from hsi_sim.errors import UserError
 
             raise UserError("no motion data found; set HSI_SIM_MOCAP to the mocap folder (README, 'Motion data')")
-        corpus = build_corpus(args.out, args.split, args.hours, args.seed, args.workers, args.generated)
+        corpus = build_corpus(args.out, args.split, args.hours, args.seed, args.workers, args.generated,
+                              focus=args.focus)
+    elif args.corpus_command == "merge":
+        from hsi_sim.corpus.merge import merge_corpora
+
+        corpus = merge_corpora(args.folders, args.out)
+        print(f"{args.out}: " + " + ".join(f"{p['folder']} ({p['sequences']} sequences)" for p in corpus.meta["parts"]))
     else:
         corpus = Corpus.load(args.folder)
     stages = Counter(s.stage for s in corpus.segments)

@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from hsi_sim import skeleton as sk
-from hsi_sim.corpus.clearance import scene_sdf
+from hsi_sim.corpus.clearance import scene_sdf, skin_depth
 from hsi_sim.corpus.clip import FPS, MotionPiece
 from hsi_sim.corpus.format import Corpus, Segment, Sequence
 from hsi_sim.corpus.seating import leg_clearance, sit_target
@@ -70,6 +70,61 @@ MAX_FAILURES = 40  # consecutive activities that could not be placed before a se
 #: smallest ankle distances (m) in front of the hips tried when sitting (act.SEATED_FOOT_MIN first)
 SEAT_FOOT_STEPS = (0.22, 0.29, 0.36, 0.43)
 SEAT_CATEGORIES = ("sofa", "armchair", "chair", "office_chair", "stool", "bar_stool", "bed")
+#: the activities of a sequence and how often each is drawn (a default build)
+ACTIVITIES = ("sit", "lie", "fetch", "touch", "gesture", "idle", "stroll")
+ACTIVITY_P = (0.28, 0.1, 0.3, 0.08, 0.14, 0.02, 0.08)
+#: a focused build (``focus``): the activity that yields each motion type of the corpus
+FOCUS_ACTIVITY = {"sit_down": "sit", "stand_up": "sit", "lie_down": "lie", "get_up": "lie", "reach": "touch",
+                  "pick_up": "fetch", "put_down": "fetch", "carry": "fetch", **{m: "fetch" for m in HAND_HELD_ACTIONS},
+                  **{m: "gesture" for m in GESTURES}, "idle": "idle", "walk": "stroll", "turn": "stroll"}
+#: share of the draws that go to the focused activities (the rest: the others, in ACTIVITY_P's proportions)
+FOCUS_SHARE = 0.85
+#: focused sits: the walk ends SEAT_AROUND m from the anchor, within SEAT_ANGLE of its facing, with a free way
+#: (SEAT_WAY m of clearance at the heights SEAT_WAY_Z: shins, hips, a table top, chest) to the stance
+#: SEAT_STANCE m in front of the sit target (seating.sit_target)
+SEAT_AROUND, SEAT_ANGLE, SEAT_WAY, SEAT_STANCE = (0.45, 0.9), math.radians(75.0), 0.08, 0.35
+SEAT_WAY_Z = (0.3, 0.55, 0.8, 1.05)
+#: focused sits: the deepest the seated shins and feet may be inside the furniture (m; else the sit is not taken)
+SEAT_LEGS_IN = 0.03
+#: focused lies: the walk ends up to LIE_ALONG m along the bed from beside the anchor
+LIE_ALONG = 0.4
+#: focused reaches: targets REACH_Z m high (grasp points, points of support surfaces, or, FACE_SHARE of the
+#: time, a point on the side of the furniture FACE_Z m high); the walk ends REACH_AWAY m from the target
+REACH_Z, FACE_Z, FACE_SHARE, REACH_AWAY = (0.3, 1.5), (0.4, 1.5), 0.3, (0.4, 1.0)
+#: focused reaches: the deepest skin depth (clearance.skin_depth, m summed over the skin points, on every
+#: 3rd frame before settling) a reach may have; deeper ones (the body leaning into a counter to get at the
+#: middle of an island, ...) are not taken
+REACH_DEPTH = 5.0
+
+
+def focus_motions(focus) -> tuple[str, ...] | None:
+    """``focus`` (motion types) checked and deduplicated in FOCUS_ACTIVITY's order; None for none;
+    a UserError naming the known motion types for an unknown one."""
+    if not focus:
+        return None
+    known = tuple(FOCUS_ACTIVITY)
+    bad = [m for m in focus if m not in FOCUS_ACTIVITY]
+    if bad:
+        raise UserError(f"unknown motion type {', '.join(map(repr, bad))} for --focus; known: {', '.join(sorted(known))}")
+    return tuple(m for m in known if m in set(focus))
+
+
+def activity_weights(focus: tuple[str, ...] | None, afforded: set[str]) -> np.ndarray:
+    """Draw probabilities over ACTIVITIES: ACTIVITY_P without a focus; with one, FOCUS_SHARE spread
+    evenly over the focused activities the scene affords and the rest over its other activities in
+    ACTIVITY_P's proportions (ACTIVITY_P over what it affords when it affords no focused one)."""
+    base = np.array(ACTIVITY_P) * [k in afforded for k in ACTIVITIES]
+    if focus is None:
+        return np.array(ACTIVITY_P)
+    wanted = np.array([k in {FOCUS_ACTIVITY[m] for m in focus} for k in ACTIVITIES]) & (base > 0)
+    if not wanted.any():
+        return base / base.sum()
+    rest = np.where(wanted, 0.0, base)
+    share = FOCUS_SHARE if rest.sum() > 0 else 1.0
+    p = np.where(wanted, share / wanted.sum(), 0.0)
+    if rest.sum() > 0:
+        p += (1.0 - share) * rest / rest.sum()
+    return p
 
 
 def _yaw(pose: np.ndarray) -> float:
@@ -129,6 +184,8 @@ class SequenceBuilder:
     held: _Held | None = None
     settle_motion: bool = True  # take the finished sequence out of the furniture (corpus/settle.py)
     clear_reaches: bool = True  # reaches, pick-ups and put-downs see the scene's SDF (corpus/clearance.py)
+    focus: tuple[str, ...] | None = None  # motion types to favour (focus_motions), with varied approaches
+    lie_side: dict[str, float] = field(default_factory=dict)  # focused lies: the side of each bed used last
 
     def __post_init__(self) -> None:
         data = self.scene.make_data()
@@ -237,13 +294,17 @@ class SequenceBuilder:
         away = (np.linalg.norm(pelvis - start, axis=1) > 0.5) & (np.linalg.norm(pelvis - end, axis=1) > 0.5)
         return bool(np.mean(~self.nav.is_walkable(pelvis[away])) <= OFF_FLOOR) if away.any() else True
 
-    def _approach(self, target: np.ndarray, lo: float, hi: float) -> np.ndarray | None:
+    def _approach(self, target: np.ndarray, lo: float, hi: float, toward: np.ndarray | None = None) -> np.ndarray | None:
         """A spot ``lo``..``hi`` m from ``target`` (x, y) on the planning map (PLAN_CLEARANCE from
-        furniture, so arms swinging on the last steps stay clear of it)."""
+        furniture, so arms swinging on the last steps stay clear of it); with ``toward`` (a unit
+        direction (2,)), within 60 degrees of it as seen from the target."""
         cells = np.argwhere(self.plan.walkable)
         xy = self.plan.to_xy(cells)
         d = np.linalg.norm(xy - target[:2], axis=1)
-        ok = np.flatnonzero((d >= lo) & (d <= hi))
+        near = (d >= lo) & (d <= hi)
+        if toward is not None:
+            near &= (xy - target[:2]) @ np.asarray(toward)[:2] >= 0.5 * d
+        ok = np.flatnonzero(near)
         return None if len(ok) == 0 else xy[self.rng.choice(ok)]
 
     def sit(self, name: str) -> bool:
@@ -252,13 +313,17 @@ class SequenceBuilder:
         if not anchors:
             return False
         a = anchors[self.rng.integers(len(anchors))]
-        front = a.pos[:2] + 0.6 * np.array([math.cos(a.facing), math.sin(a.facing)])
-        spot = front if self.nav.is_walkable(front) else self.nav.nearest_walkable(front, 0.4)
+        spot = self._seat_approach(a) if self.focus is not None else None
+        if spot is None:
+            front = a.pos[:2] + 0.6 * np.array([math.cos(a.facing), math.sin(a.facing)])
+            spot = front if self.nav.is_walkable(front) else self.nav.nearest_walkable(front, 0.4)
         if spot is None or not self.walk_to(spot, obj.category):
             return False
         seat = float(a.pos[2] - act.SIT_ABOVE)
         target = sit_target(self.scene.grid(), self.scene.index.bounds, a.pos, a.facing)  # deep seats: sit forward
         down = self._sit_clear_of_seat(target, a.facing, seat)
+        if self.focus is not None and not self._seated_well(down):
+            return False
         first = self._append(down)
         self._segment(first, down, "scene_interaction", self._texts("sit_down", obj.category), "seated",
                       object=name, pelvis_goal=[float(target[0]), float(target[1])])
@@ -266,6 +331,39 @@ class SequenceBuilder:
         first = self._append(up)
         self._segment(first, up, "scene_interaction", self._texts("stand_up", obj.category), "stand", object=name)
         return True
+
+    def _seat_approach(self, a) -> np.ndarray | None:
+        """Focused sits: a spot on the walkable map SEAT_AROUND m from sit anchor ``a``, within
+        SEAT_ANGLE of its facing (so seats are approached from the side as well as from the front),
+        from which the way to the seated stance is clear of the furniture (SEAT_WAY at the heights
+        SEAT_WAY_Z, over the first 80 % of it); None when there is none."""
+        u = np.array([math.cos(a.facing), math.sin(a.facing)])
+        xy = self.nav.to_xy(np.argwhere(self.nav.walkable))
+        rel = xy - a.pos[:2]
+        d = np.linalg.norm(rel, axis=1)
+        ok = np.flatnonzero((d >= SEAT_AROUND[0]) & (d <= SEAT_AROUND[1]) & (rel @ u >= math.cos(SEAT_ANGLE) * d))
+        if len(ok) == 0:
+            return None
+        if self.sdf is None:
+            return xy[self.rng.choice(ok)]
+        target = sit_target(self.scene.grid(), self.scene.index.bounds, a.pos, a.facing)  # as sit() will
+        stance = target[:2] + SEAT_STANCE * u
+        t = np.linspace(0.0, 0.8, 9)
+        for i in self.rng.permutation(ok)[:24]:
+            way = xy[i] + t[:, None] * (stance - xy[i])
+            pts = np.array([[*w, z] for w in way for z in SEAT_WAY_Z])
+            if float(self.sdf(pts).min()) >= SEAT_WAY:
+                return xy[i]
+        return None
+
+    def _seated_well(self, down: MotionPiece) -> bool:
+        """Focused sits: the seated legs at most SEAT_LEGS_IN m inside the furniture (leg_clearance),
+        and the feet, where the body will stand up, within 0.6 m of the planning map (so the
+        walk after it can start)."""
+        seated = down.joints[down.events["seated"]]
+        if leg_clearance(seated, self.scene.grid(), self.scene.index.bounds) < -SEAT_LEGS_IN:
+            return False
+        return self.plan.nearest_walkable(seated[list(sk.ANKLES), :2].mean(axis=0), 0.6) is not None
 
     def _sit_clear_of_seat(self, anchor: np.ndarray, facing: float, seat: float) -> MotionPiece:
         """sit_down with the feet far enough forward that the seated shins and feet miss the
@@ -289,12 +387,24 @@ class SequenceBuilder:
             return False
         a = anchors[0]
         side = np.array([-math.sin(a.facing), math.cos(a.facing)])
-        for s in self.rng.permutation([1.0, -1.0]):
-            spot = self.nav.nearest_walkable(a.pos[:2] + s * 0.85 * side, 0.4)
-            if spot is not None:
-                break
+        if self.focus is not None:  # the other side than last time first, and somewhere along the bed
+            last = self.lie_side.get(name)
+            order = self.rng.permutation([1.0, -1.0]) if last is None else [-last, last]
+            along = float(self.rng.uniform(-LIE_ALONG, LIE_ALONG)) * np.array([math.cos(a.facing), math.sin(a.facing)])
+            for s in order:
+                spot = self.nav.nearest_walkable(a.pos[:2] + s * 0.85 * side + along, 0.4)
+                if spot is not None:
+                    self.lie_side[name] = float(s)
+                    break
+            else:
+                return False
         else:
-            return False
+            for s in self.rng.permutation([1.0, -1.0]):
+                spot = self.nav.nearest_walkable(a.pos[:2] + s * 0.85 * side, 0.4)
+                if spot is not None:
+                    break
+            else:
+                return False
         if not self.walk_to(spot, obj.category):
             return False
         surface = float(a.pos[2] - act.SIT_ABOVE)
@@ -335,7 +445,10 @@ class SequenceBuilder:
         self._segment(first, pick, "reach", self._texts("pick_up", obj.category), f"contact_{hand}", object=name,
                       hand_goal=[float(v) for v in target], **extra)
         uses = [m for m, cats in HAND_HELD_ACTIONS.items() if obj.category in cats and m in act.ACTIONS]
-        if uses and self.rng.random() < 0.7:
+        wanted = [m for m in uses if m in (self.focus or ())]
+        if wanted:
+            self.action(self.rng.choice(wanted), obj.category)
+        elif uses and self.rng.random() < 0.7:
             self.action(self.rng.choice(uses), obj.category)
         self.put_away()
         return True
@@ -392,20 +505,34 @@ class SequenceBuilder:
         return None
 
     def touch(self, name: str) -> bool:
-        """Walk up to a piece of furniture and put a hand on its top (a reach without a grasp)."""
+        """Walk up to a piece of furniture and put a hand on its top (a reach without a grasp);
+        focused, see :meth:`_reach_target` (also movable objects) and REACH_AWAY."""
         obj = self.scene.object(name)
-        top = np.array([*(0.5 * (obj.aabb[0, :2] + obj.aabb[1, :2])), obj.aabb[1, 2]])
-        places = [a for a in obj.anchors if a.kind == "place"]
-        target = places[self.rng.integers(len(places))].pos.copy() if places else top
-        if not 0.3 <= target[2] <= 1.5:
-            return False
-        spot = self._approach(target, 0.45, 0.7)
+        if self.focus is not None:
+            found = self._reach_target(obj)
+            if found is None:
+                return False
+            target, toward = found
+            away = float(self.rng.uniform(*REACH_AWAY))
+            spot = self._approach(target, max(REACH_AWAY[0], away - 0.08), away + 0.08, toward)
+            if spot is None:
+                spot = self._approach(target, 0.45, 0.7, toward)
+        else:
+            top = np.array([*(0.5 * (obj.aabb[0, :2] + obj.aabb[1, :2])), obj.aabb[1, 2]])
+            places = [a for a in obj.anchors if a.kind == "place"]
+            target = places[self.rng.integers(len(places))].pos.copy() if places else top
+            if not 0.3 <= target[2] <= 1.5:
+                return False
+            spot = self._approach(target, 0.45, 0.7)
         if spot is None or not self.walk_to(spot, obj.category):
             return False
         hand = "right" if self.rng.random() < 0.6 else "left"
-        target[2] += 0.01
+        if self.focus is None:
+            target[2] += 0.01
         piece = act.reach(self.pose, target, hand, self.rng, sdf=self.sdf)
         if not self._in_place(piece):
+            return False
+        if self.focus is not None and self.sdf is not None and skin_depth(piece.joints[::3], self.sdf).max() > REACH_DEPTH:
             return False
         before = self.frames
         first = self._append(piece)
@@ -414,6 +541,54 @@ class SequenceBuilder:
         self._segment(first, piece, "reach", self._texts("reach", obj.category), f"contact_{hand}", object=name,
                       hand_goal=[float(v) for v in target], **extra)
         return True
+
+    def _reach_target(self, obj) -> tuple[np.ndarray, np.ndarray | None] | None:
+        """Focused reaches: (target (3,), the side to stand on (2,) or None) for ``obj``: a movable
+        object's grasp point where it is now; else, FACE_SHARE of the time or when it has no support
+        surface REACH_Z m high, a point on its side FACE_Z m high (:meth:`_face_point`), else a random
+        point of such a surface (within 70 % of its half sizes, 1 cm above). None if none fits."""
+        if obj.dynamic:
+            grasp = next((a for a in obj.anchors if a.kind == "grasp"), None)
+            if grasp is None:
+                return None
+            pose = self.object_pose[obj.name]
+            target = quat_to_matrix(pose[3:]) @ self.scene.model.site_pos[grasp.site_id] + pose[:3]
+            return (target, None) if REACH_Z[0] <= target[2] <= REACH_Z[1] else None
+        places = [a for a in obj.anchors if a.kind == "place" and REACH_Z[0] <= a.pos[2] + 0.01 <= REACH_Z[1]]
+        if not places or self.rng.random() < FACE_SHARE:
+            return self._face_point(obj)
+        place = places[self.rng.integers(len(places))]
+        c, s_ = math.cos(place.facing), math.sin(place.facing)
+        local = self.rng.uniform(-0.7, 0.7, size=2) * place.size[:2]
+        target = np.array([place.pos[0] + c * local[0] - s_ * local[1], place.pos[1] + s_ * local[0] + c * local[1],
+                           place.pos[2] + 0.01])
+        return target, None
+
+    def _face_point(self, obj, tries: int = 8) -> tuple[np.ndarray, np.ndarray] | None:
+        """A point 1 cm outside the side of ``obj`` at a height drawn in FACE_Z (below its top): the
+        first point inside the furniture on a horizontal line from 0.3 m outside its footprint
+        toward its centre, in a random direction, kept when it lies within the object's box (not a
+        wall or a neighbour); returns it and the outward direction. None after ``tries`` misses."""
+        if self.sdf is None:
+            return None
+        lo, hi = obj.aabb
+        top = min(FACE_Z[1], float(hi[2]) - 0.03)
+        if top < FACE_Z[0]:
+            return None
+        centre = 0.5 * (lo[:2] + hi[:2])
+        reach = 0.5 * float(np.linalg.norm(hi[:2] - lo[:2])) + 0.3
+        r = np.arange(reach, -0.005, -0.01)
+        for _ in range(tries):
+            z, phi = float(self.rng.uniform(FACE_Z[0], top)), float(self.rng.uniform(-math.pi, math.pi))
+            u = np.array([math.cos(phi), math.sin(phi)])
+            pts = np.column_stack([centre + r[:, None] * u, np.full(len(r), z)])
+            inside = np.flatnonzero(self.sdf(pts) <= 0.005)
+            if len(inside) == 0 or inside[0] == 0:
+                continue
+            hit = pts[inside[0]]
+            if np.all(hit[:2] >= lo[:2] - 0.02) and np.all(hit[:2] <= hi[:2] + 0.02):
+                return np.array([*(hit[:2] + 0.01 * u), z]), u
+        return None
 
     def idle(self) -> bool:
         """Stand for 1.5-4 s (breathing, a slow head drift)."""
@@ -436,7 +611,9 @@ class SequenceBuilder:
             spot = room.to_xy(cells[self.rng.integers(len(cells))])
             if not self.walk_to(spot, None) or not room.is_walkable(self.pose[sk.PELVIS, :2]):
                 return False
-        self.action(str(self.rng.choice([g for g in GESTURES if g in act.ACTIONS])))
+        choices = [g for g in GESTURES if g in act.ACTIONS]
+        choices = [g for g in choices if g in (self.focus or ())] or choices
+        self.action(str(self.rng.choice(choices)))
         return True
 
     def hand_intervals(self, frames: int) -> dict[str, list[tuple[int, int]]]:
@@ -449,7 +626,7 @@ class SequenceBuilder:
                 contact = getattr(g, f"{side}_hand")
                 if g.stage != "reach" or contact is None:
                     continue
-                if g.object and self.scene.object(g.object).dynamic:
+                if g.object and self.scene.object(g.object).dynamic and g.motion_type != "reach":  # a grasp
                     release = next((getattr(r, f"{side}_hand") for r in self.segments[k + 1:]
                                     if r.stage == "release" and r.object == g.object
                                     and getattr(r, f"{side}_hand") is not None), frames - 1)
@@ -468,13 +645,19 @@ class SequenceBuilder:
         beds = [o.name for o in self.scene.index.objects.values() if any(a.kind == "lie" for a in o.anchors)]
         movable = [o.name for o in self.scene.index.dynamic_objects if any(a.kind == "grasp" for a in o.anchors)]
         furniture = [o.name for o in self.scene.index.objects.values() if not o.dynamic]
+        touchable = furniture
+        p = list(ACTIVITY_P)
+        if self.focus is not None:
+            p = list(activity_weights(self.focus, affordances(self.scene)))
+            used = {c for m in self.focus if m in HAND_HELD_ACTIONS for c in HAND_HELD_ACTIONS[m]}
+            movable = [n for n in movable if self.scene.object(n).category in used] or movable
+            touchable = furniture + [o.name for o in self.scene.index.dynamic_objects if any(a.kind == "grasp" for a in o.anchors)]
         failures = 0
         while self.frames < seconds * FPS and failures < MAX_FAILURES:
             if self.held is not None:  # whatever is in the hand is put down before anything else
                 failures = 0 if self.put_away() else failures + 1
                 continue
-            kind = self.rng.choice(["sit", "lie", "fetch", "touch", "gesture", "idle", "stroll"],
-                                   p=[0.28, 0.1, 0.3, 0.08, 0.14, 0.02, 0.08])
+            kind = self.rng.choice(list(ACTIVITIES), p=p)
             ok = False
             if kind == "sit" and seats:
                 ok = self.sit(self.rng.choice(seats))
@@ -482,8 +665,8 @@ class SequenceBuilder:
                 ok = self.lie(self.rng.choice(beds))
             elif kind == "fetch" and movable:
                 ok = self.fetch(self.rng.choice(movable))
-            elif kind == "touch" and furniture:
-                ok = self.touch(self.rng.choice(furniture))
+            elif kind == "touch" and touchable:
+                ok = self.touch(self.rng.choice(touchable))
             elif kind == "idle":
                 ok = self.idle()
             elif kind == "gesture":
@@ -506,6 +689,22 @@ class SequenceBuilder:
                     pose[first: first + len(track), k] = track
                     pose[first + len(track):, k] = track[-1]
         return Sequence("", self.scene.name, joints, names, pose), self.segments
+
+
+def affordances(scene: Scene) -> set[str]:
+    """The activities of ACTIVITIES that ``scene`` has what they need for (seats, beds, movable
+    objects with a grasp point, furniture; gestures, idling and strolls need only floor)."""
+    objs = list(scene.index.objects.values())
+    out = {"gesture", "idle", "stroll"}
+    if any(a.kind == "sit" for o in objs for a in o.anchors):
+        out.add("sit")
+    if any(a.kind == "lie" for o in objs for a in o.anchors):
+        out.add("lie")
+    if any(a.kind == "grasp" for o in scene.index.dynamic_objects for a in o.anchors):
+        out.add("fetch")
+    if any(not o.dynamic for o in objs):
+        out.add("touch")
+    return out
 
 
 # -- a whole corpus ------------------------------------------------------------------------------
@@ -535,15 +734,23 @@ def scenes_for(split: str, generated: int, seed: int) -> list[str]:
     return names
 
 
-def build_one(index: int, scene: str, seed: int, split: str, seconds: tuple[float, float] = (60.0, 180.0)) -> Corpus:
-    """Sequence ``index`` (deterministic in (seed, index)) as a one-sequence corpus."""
+def _source(seed: int, index: int, focus: tuple[str, ...] | None) -> str:
+    return f"hsi-sim corpus build, seed {seed}, sequence {index}" + (f", focus {' '.join(focus)}" if focus else "")
+
+
+def build_one(index: int, scene: str, seed: int, split: str, seconds: tuple[float, float] = (60.0, 180.0),
+              focus=None) -> Corpus:
+    """Sequence ``index`` (deterministic in (seed, index)) as a one-sequence corpus; ``focus``:
+    motion types to favour (:func:`focus_motions`; None: the default mix)."""
+    focus = focus_motions(focus)
     rng = np.random.default_rng([seed, index])
     db = _database()
-    builder = SequenceBuilder(load_scene(scene), db, rng, text_split="train" if split == "train" else "all")
+    builder = SequenceBuilder(load_scene(scene), db, rng, text_split="train" if split == "train" else "all",
+                              focus=focus)
     seq, segs = builder.build(float(rng.uniform(*seconds)))
     seq.name = f"{Path(scene).stem}_{index:05d}"
     seq.scene = scene  # the reference it was loaded by: a library name, or a generated room's path
-    seq.source = f"hsi-sim corpus build, seed {seed}, sequence {index}"
+    seq.source = _source(seed, index, focus)
     return Corpus([seq], segs, {})
 
 
@@ -561,18 +768,35 @@ def _shard(out: Path, index: int) -> Path:
     return out / "shards" / f"{index:05d}"
 
 
-def _build_shard(args: tuple[int, str, int, str, str]) -> tuple[int, float]:
-    index, scene, seed, split, out = args
-    corpus = build_one(index, scene, seed, split)
+def _build_shard(args: tuple[int, str, int, str, str, tuple[str, ...] | None]) -> tuple[int, float]:
+    index, scene, seed, split, out, focus = args
+    corpus = build_one(index, scene, seed, split, focus=focus)
     corpus.save(_shard(Path(out), index))
     return index, corpus.sequences[0].frames / FPS
 
 
+def focus_scenes(scenes: list[str], focus: tuple[str, ...], seed: int) -> list[str]:
+    """The scene cycle of a focused build: each scene as many times as it affords focused
+    activities (focused on sit_down and lie_down: a bedroom twice, a shop not at all; every scene
+    once if none affords any), in an order shuffled by ``seed``."""
+    wanted = {FOCUS_ACTIVITY[m] for m in focus}
+    weights = [len(wanted & affordances(load_scene(ref))) for ref in scenes]
+    if not any(weights):
+        weights = [1] * len(scenes)
+    cycle = [ref for ref, w in zip(scenes, weights) for _ in range(w)]
+    return [cycle[i] for i in np.random.default_rng([seed, 1]).permutation(len(cycle))]
+
+
 def build_corpus(out: str | os.PathLike, split: str = "train", hours: float = 1.0, seed: int = 0, workers: int = 1,
-                 generated: int = 8, progress: bool = True) -> Corpus:
+                 generated: int = 8, progress: bool = True, focus=None) -> Corpus:
     """Build sequences until ``hours`` of motion exist (shards under ``out/shards`` are kept, so an
     interrupted build resumes where it stopped), then merge them into ``out`` (index.json +
-    arrays.npz). Sequence i uses scene i mod len(scenes) and the random stream (seed, i)."""
+    arrays.npz). Sequence i uses scene i mod len(scenes) and the random stream (seed, i).
+
+    ``focus`` (motion types, :func:`focus_motions`): favour the activities that make them
+    (FOCUS_SHARE of the draws, :func:`activity_weights`) with varied approaches, and cycle through
+    the scenes that afford them (:func:`focus_scenes`); the corpus's meta records it. Shards of
+    other settings (seed, focus) in ``out`` are refused."""
     from concurrent.futures import ProcessPoolExecutor
 
     from tqdm import tqdm
@@ -581,16 +805,22 @@ def build_corpus(out: str | os.PathLike, split: str = "train", hours: float = 1.
         raise UserError(f"--split must be train or eval, got {split!r}")
     if hours <= 0 or workers < 1:
         raise UserError("--hours must be positive and --workers at least 1")
+    focus = focus_motions(focus)
     out = Path(out)
     try:
         (out / "shards").mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UserError(f"cannot write to {out} ({exc.strerror}); choose another --out") from exc
     scenes = scenes_for(split, generated, seed)
+    if focus is not None:
+        scenes = focus_scenes(scenes, focus, seed)
     done: dict[int, float] = {}
     for shard in sorted((out / "shards").glob("[0-9]*")):
         if (shard / "index.json").is_file():
-            done[int(shard.name)] = Corpus.load(shard).sequences[0].frames / FPS
+            seq = Corpus.load(shard).sequences[0]
+            if seq.source != _source(seed, int(shard.name), focus):
+                raise UserError(f"{shard} was built by another build ({seq.source}); use another --out or the same settings")
+            done[int(shard.name)] = seq.frames / FPS
     target = hours * 3600.0
     bar = tqdm(total=int(target), unit="s", desc=f"corpus {split} (seconds of motion)", disable=not progress)
     bar.update(int(sum(done.values())))
@@ -601,7 +831,7 @@ def build_corpus(out: str | os.PathLike, split: str = "train", hours: float = 1.
                 batch = []
                 while len(batch) < max(workers, 1) * 2:
                     if index not in done:
-                        batch.append((index, scenes[index % len(scenes)], seed, split, str(out)))
+                        batch.append((index, scenes[index % len(scenes)], seed, split, str(out), focus))
                     index += 1
                 for i, seconds in pool.map(_build_shard, batch):
                     done[i] = seconds
@@ -610,7 +840,7 @@ def build_corpus(out: str | os.PathLike, split: str = "train", hours: float = 1.
                         break
     finally:
         bar.close()
-    return merge_shards(out, split, seed)
+    return merge_shards(out, split, seed, focus)
 
 
 class _Serial:
@@ -626,8 +856,9 @@ class _Serial:
         return map(fn, items)
 
 
-def merge_shards(out: Path, split: str, seed: int) -> Corpus:
-    """All shards under ``out/shards`` as one corpus saved in ``out``."""
+def merge_shards(out: Path, split: str, seed: int, focus: tuple[str, ...] | None = None) -> Corpus:
+    """All shards under ``out/shards`` as one corpus saved in ``out`` (meta: split, seed, hours,
+    licence, and the focus of a focused build)."""
     sequences, segments = [], []
     for shard in sorted((out / "shards").glob("[0-9]*")):
         if not (shard / "index.json").is_file():
@@ -638,6 +869,8 @@ def merge_shards(out: Path, split: str, seed: int) -> Corpus:
         sequences += part.sequences
         segments += part.segments
     corpus = Corpus(sequences, segments, {"split": split, "seed": seed, "hours": 0.0, "licence": LICENCE})
+    if focus:
+        corpus.meta["focus"] = list(focus)
     corpus.meta["hours"] = round(corpus.hours, 4)
     corpus.save(out)
     return corpus

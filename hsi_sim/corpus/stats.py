@@ -107,7 +107,7 @@ def _hand_gaps(seq, segs, scene) -> list[float]:
     """Per grasp-release pair: max distance of the index finger from the carried grasp point."""
     out = []
     m = scene.model
-    grasps = [s for s in segs if s.stage == "reach" and s.object]
+    grasps = [s for s in segs if s.stage == "reach" and s.object and s.motion_type != "reach"]  # not touches
     for g in grasps:
         hand = "left" if g.left_hand is not None else "right"
         start = g.left_hand if hand == "left" else g.right_hand
