@@ -96,3 +96,15 @@ def test_records_of_another_policy_are_not_reused(tmp_path):
     assert a == harness.fingerprint(dict(trial), "ours", None)
     assert a != harness.fingerprint({**trial, "seed": 1}, "ours", None)
     assert a != harness.fingerprint(trial, "no_guides", None)
+
+
+def test_kinds_subset_draws_the_same_trials():
+    from hsi_sim.cli import evaluate as cli_eval
+    from hsi_sim.eval import trials as T
+    from hsi_sim.eval.harness import draw
+
+    assert cli_eval.EPISODE_KINDS == T.EPISODE_KINDS and cli_eval.SUITES == T.SUITES
+    scenes = T.resolve_scenes(["eval"])
+    full = draw(["episodes"], scenes, 2, 1, 0)
+    some = draw(["episodes"], scenes, 2, 1, 0, kinds=["sit", "lie"])
+    assert some == [t for t in full if t["kind"] in ("sit", "lie")] and {t["kind"] for t in some} == {"sit", "lie"}

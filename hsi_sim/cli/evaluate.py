@@ -16,6 +16,8 @@ from hsi_sim.errors import UserError
 NAME = "eval"
 HELP = "the paper's tables with strict success: locomotion, reaching, interaction realism, episodes"
 SUITES = ("locomotion", "reaching", "interaction", "episodes")
+EPISODE_KINDS = ("walk", "sit", "lie", "get_up", "pick_up", "pick_and_place", "multi_step")  # eval.trials' (not
+# imported: the CLI's help loads no eval module)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -32,6 +34,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "(default data/corpus/default)")
     p.add_argument("--ablation", nargs=2, action="append", default=[], metavar=("NAME", "POLICY"),
                    help="an ablation policy for Table 3 (e.g. no_frame_embedding policies/abl_noframe); repeatable")
+    p.add_argument("--kinds", nargs="+", default=None, choices=EPISODE_KINDS, metavar="KIND",
+                   help=f"episode kinds to run (default all: {', '.join(EPISODE_KINDS)}); the same trials as in the full draw")
     p.add_argument("--no-pictures", action="store_true", help="skip the worst-trial pictures")
     p.add_argument("--out", type=Path, required=True, help="output folder")
 
@@ -45,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
     suites = list(SUITES) if "all" in args.suite else list(dict.fromkeys(args.suite))
     res = evaluate(suites, args.out, args.policy, args.scenes, args.trials, args.seeds, args.workers, args.seed,
                    pictures=not args.no_pictures, corpus=args.corpus, train_corpus=args.train_corpus,
-                   ablations=dict(args.ablation))
+                   ablations=dict(args.ablation), kinds=args.kinds)
     print((Path(args.out) / "results.md").read_text())
     print(f"results in {args.out}/results.json and results.md ({res['wall_s'] / 60:.1f} min)")
     return 0

@@ -75,8 +75,10 @@ def _record_path(out: Path, suite: str, key: str) -> Path:
     return out / "records" / suite / f"{key}.json"
 
 
-def draw(suites: list[str], scenes: list[str], trials: int, seeds: int, seed: int = 0) -> list[dict]:
-    """Every trial of ``suites`` × ``seeds`` (seed k adds 1000 k to each trial's seed)."""
+def draw(suites: list[str], scenes: list[str], trials: int, seeds: int, seed: int = 0,
+         kinds: list[str] | None = None) -> list[dict]:
+    """Every trial of ``suites`` × ``seeds`` (seed k adds 1000 k to each trial's seed); ``kinds``: only
+    these episode kinds (drawn as in the full draw, so their trials are the same)."""
     drawn = []
     for suite in suites:
         if suite == "locomotion":
@@ -85,6 +87,8 @@ def draw(suites: list[str], scenes: list[str], trials: int, seeds: int, seed: in
             base = T.reaching_trials(scenes, trials, seed)
         elif suite == "episodes":
             base = T.episode_trials(scenes, trials, seed)
+            if kinds is not None:
+                base = [t for t in base if t["kind"] in kinds]
         else:
             continue
         for k in range(seeds):
@@ -94,8 +98,10 @@ def draw(suites: list[str], scenes: list[str], trials: int, seeds: int, seed: in
 
 def evaluate(suites: list[str], out: str | Path, policy: str | None = None, scenes: list[str] = ("eval",),
              trials: int = 30, seeds: int = 1, workers: int = 1, seed: int = 0, pictures: bool = True,
-             corpus: str | None = None, train_corpus: str | None = None, ablations: dict | None = None) -> dict:
-    """Run the suites (see the module docstring); returns results.json's content."""
+             corpus: str | None = None, train_corpus: str | None = None, ablations: dict | None = None,
+             kinds: list[str] | None = None) -> dict:
+    """Run the suites (see the module docstring); returns results.json's content. ``kinds``: only
+    these episode kinds (``trials.EPISODE_KINDS``)."""
     from hsi_sim.paths import writable_folder
     from hsi_sim.rollout.policy import resolve_policy
 
@@ -103,7 +109,7 @@ def evaluate(suites: list[str], out: str | Path, policy: str | None = None, scen
     out = writable_folder(out)
     policy_dir = str(resolve_policy(policy))
     refs = T.resolve_scenes(list(scenes))
-    drawn = draw(suites, refs, trials, seeds, seed)
+    drawn = draw(suites, refs, trials, seeds, seed, kinds)
     atomic_write(out / "trials.json", lambda tmp: Path(tmp).write_text(json.dumps(drawn, indent=1)))
     jobs, done, wanted = [], 0, {}
     for t in drawn:
