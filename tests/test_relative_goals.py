@@ -177,3 +177,34 @@ def test_cli_init_names_a_folder_without_the_network(corpus_dir, tmp_path, capsy
                  "--out", str(tmp_path / "p"), "--init", str(tmp_path / "nothing")])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "--init" in err[0] and "generator.safetensors" in err[0]
+
+
+def test_contact_frames_and_the_contact_loss():
+    from hsi_sim.corpus.windows import WindowSpec, contact_frames
+    from hsi_sim.train.tasks import contact_error
+
+    corpus = SimpleNamespace(segments=[
+        Segment(0, 0, 80, "reach", "pick_up", ["pick up the cup"], key_frame=40, right_hand=40),
+        Segment(0, 80, 120, "release", "put_down", ["put it down"], key_frame=100, left_hand=100),
+        Segment(0, 120, 160, "locomotion", "walk", ["walk"])])
+    spec = WindowSpec()
+    index = np.array([[0, 10, 0], [0, 39, 0], [0, 0, 0], [0, 70, 1], [0, 120, 2]])
+    frame, hand = contact_frames(corpus, index, spec)
+    # (40 - 10) / 3 = 10; (40 - 39) / 3 -> 0, a history frame: none; 40 / 3 -> 13; (100 - 70) / 3 = 10
+    assert frame.tolist() == [10, -1, 13, 10, -1] and hand[[0, 2, 3]].tolist() == [1, 1, 0]
+    x0 = torch.zeros(3, 16, 84)
+    pred = x0.clone()
+    knuckle = sk.INDEX_FINGERS[1]
+    pred.view(3, 16, 28, 3)[0, 10, knuckle] = 1.0  # window 0: its right knuckle off by 1 at the contact
+    pred.view(3, 16, 28, 3)[2, 5, knuckle] = 9.0  # window 2 has no contact: not counted
+    f, h = torch.tensor([10, 4, -1]), torch.tensor([1, 0, 0])
+    # frames 9, 10, 11 of window 0 and 3, 4, 5 of window 1: one of the six terms is 1 (mean over xyz = 1)
+    assert float(contact_error(pred, x0, f, h, 2)) == pytest.approx(1.0 / 6)
+    assert float(contact_error(pred, x0, torch.full((3,), -1), h, 2)) == 0.0
+    data = _synthetic(n=8)
+    data["contact_frame"], data["contact_hand"] = np.full(8, 5), np.zeros(8, np.int64)
+    a = WindowBatches(data, STATS, mirror=False).batch(np.arange(8), np.random.default_rng(1))
+    b = WindowBatches(data, STATS, mirror=True).batch(np.arange(8), np.random.default_rng(1))
+    flip = ~torch.isclose(a["motion"], b["motion"]).all(dim=(1, 2))
+    assert 0 < int(flip.sum()) < 8
+    assert (b["contact_hand"][flip] == 1).all() and (b["contact_hand"][~flip] == 0).all()

@@ -172,6 +172,23 @@ def facing_goals(corpus: Corpus, index: np.ndarray) -> tuple[np.ndarray, np.ndar
     return out, has
 
 
+def contact_frames(corpus: Corpus, index: np.ndarray, spec: WindowSpec) -> tuple[np.ndarray, np.ndarray]:
+    """(contact frame (N,) int64: the window frame (0..W-1, a generated one) nearest the segment's hand
+    contact (grasp, touch or release: ``Segment.left_hand`` / ``right_hand``), -1 where the contact is
+    not among the window's generated frames; the hand (N,) int64, 0 left, 1 right) of the windows
+    ``index`` (:func:`window_index` rows)."""
+    frame, hand = np.full(len(index), -1, np.int64), np.zeros(len(index), np.int64)
+    for i, (s, start, k) in enumerate(index):
+        seg = corpus.segments[int(k)]
+        f, h = (seg.left_hand, 0) if seg.left_hand is not None else (seg.right_hand, 1)
+        if f is None:
+            continue
+        j = int(round((f - int(start)) / spec.step))
+        if spec.history <= j < spec.frames:
+            frame[i], hand[i] = j, h
+    return frame, hand
+
+
 def canonical_window(joints: np.ndarray, start: int,
                      spec: WindowSpec = WindowSpec()) -> tuple[np.ndarray, np.ndarray, float]:
     """Window ``joints[start + step * k]``, k < W, of a (N, 28, 3) sequence in its canonical frame.

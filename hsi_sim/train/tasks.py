@@ -2,6 +2,8 @@
 
 :class:`GeneratorTask` — x0-prediction diffusion loss on the generated frames:
   L = ‖x̂0 − x0‖² over frames H..W−1 + λ_vel ‖Δx̂0 − Δx0‖² over the frame differences from H−1 on,
+  + λ_contact · mean over the windows holding a hand contact (grasp, touch, release) of
+  ‖x̂0 − x0‖² of that hand's index knuckle at the contact frame and its neighbours (normalized units),
   with x_t = √ᾱ_t x0 + √(1 − ᾱ_t) ε, t ~ U{1..T}, and x_t's history frames set to x0's (clean, as
   in sampling); the text is dropped with probability ``text_dropout`` and, independently, the whole
   goal with probability ``goal_dropout`` (classifier-free guidance on either).
@@ -16,6 +18,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from hsi_sim import skeleton as sk
 from hsi_sim.diffusion.schedule import NoiseSchedule
 from hsi_sim.model.config import GeneratorConfig, SchedulerConfig
 from hsi_sim.model.denoiser import MotionDenoiser
@@ -36,11 +39,30 @@ def _validation_rows(n: int, count: int) -> np.ndarray:
     return np.unique(np.linspace(0, n - 1, min(n, count)).round().astype(np.int64))
 
 
+def contact_error(pred: torch.Tensor, x0: torch.Tensor, frame: torch.Tensor, hand: torch.Tensor,
+                  history: int) -> torch.Tensor:
+    """Mean squared error (normalized units) of the contact hand's index knuckle at the contact frame
+    and its generated neighbours, over the windows with a contact (``frame`` >= 0); 0 without any.
+    pred / x0 (B, W, 28 · 3); frame, hand (B,) int64 (0 left, 1 right)."""
+    rows = torch.nonzero(frame >= 0).flatten()
+    if len(rows) == 0:
+        return pred.new_zeros(())
+    b, w = pred.shape[:2]
+    joints = torch.tensor(sk.INDEX_FINGERS, device=pred.device)[hand[rows]]
+    err = []
+    for d in (-1, 0, 1):
+        f = (frame[rows] + d).clamp(history, w - 1)
+        p = pred.view(b, w, -1, 3)[rows, f, joints]
+        t = x0.view(b, w, -1, 3)[rows, f, joints]
+        err.append(((p - t) ** 2).mean(dim=-1))
+    return torch.stack(err).mean()
+
+
 class GeneratorTask:
     kind = "generator"
 
-    def __init__(self, cfg: GeneratorConfig, velocity_loss: float = 1.0) -> None:
-        self.cfg, self.velocity_loss = cfg, float(velocity_loss)
+    def __init__(self, cfg: GeneratorConfig, velocity_loss: float = 1.0, contact_loss: float = 0.0) -> None:
+        self.cfg, self.velocity_loss, self.contact_loss = cfg, float(velocity_loss), float(contact_loss)
         self.schedule = NoiseSchedule(cfg.diffusion_steps)
 
     def build(self) -> MotionDenoiser:
@@ -56,6 +78,8 @@ class GeneratorTask:
         loss = F.mse_loss(pred[:, h:], x0[:, h:])
         if self.velocity_loss > 0:
             loss = loss + self.velocity_loss * F.mse_loss(pred[:, h:] - pred[:, h - 1:-1], x0[:, h:] - x0[:, h - 1:-1])
+        if self.contact_loss > 0 and "contact_frame" in batch:
+            loss = loss + self.contact_loss * contact_error(pred, x0, batch["contact_frame"], batch["contact_hand"], h)
         return loss
 
     def loss(self, model: MotionDenoiser, batch: dict, gen: torch.Generator) -> torch.Tensor:

@@ -5,7 +5,8 @@ A corpus is one of our corpus folders or a LINGO release folder (``corpus.lingo`
 :func:`window_cache` turns every ``stride``-th window of a corpus (``corpus.windows``) into
 arrays: raw canonical motion (N, W, 28, 3) float32 metres, the dual voxels bit-packed (N, 8192)
 uint8, progress, stage, goals and flags, the scheduler label, and the segment of each window. The
-facing goals (``corpus.windows.facing_goals``, cheap) are computed from the corpus on every load.
+facing goals and hand contact frames (``corpus.windows.facing_goals`` / ``contact_frames``, cheap) are
+computed from the corpus on every load.
 The segments' paraphrases become ids into one text table, with each text's left/right-swapped
 twin (for mirroring) and the table's sentence embeddings. The arrays are saved under
 ``<cache>/windows/<key>.npz`` (key: the corpus files, the window spec, the encoder, the cache
@@ -31,7 +32,7 @@ from tqdm import tqdm
 from hsi_sim import paths
 from hsi_sim import skeleton as sk
 from hsi_sim.corpus.format import Corpus
-from hsi_sim.corpus.windows import CorpusWindows, WindowSpec, facing_goals, swap_sides, window_index
+from hsi_sim.corpus.windows import CorpusWindows, WindowSpec, contact_frames, facing_goals, swap_sides, window_index
 from hsi_sim.errors import UserError
 
 CACHE_VERSION = 1
@@ -135,7 +136,7 @@ def window_cache(folder: str | os.PathLike, stride: int, workers: int = 2, encod
         with np.load(path, allow_pickle=False) as z:
             data = {k: z[k] for k in z.files}
         data["texts"] = json.loads(str(data.pop("texts_json")))
-        return _with_facing(data, folder, spec)
+        return _with_labels(data, folder, spec)
 
     ds = _dataset(str(folder), spec)
     n = len(ds)
@@ -167,16 +168,17 @@ def window_cache(folder: str | os.PathLike, stride: int, workers: int = 2, encod
     np.savez(tmp, texts_json=np.asarray(json.dumps(texts)), **data)
     os.replace(tmp, path)
     data["texts"] = texts
-    return _with_facing(data, folder, spec)
+    return _with_labels(data, folder, spec)
 
 
-def _with_facing(data: dict, folder: Path, spec: WindowSpec) -> dict:
+def _with_labels(data: dict, folder: Path, spec: WindowSpec) -> dict:
     corpus, _ = open_corpus(folder)
     index = window_index(corpus, spec)
     if len(index) != len(data["motion"]) or not np.array_equal(index[:, 2], data["segment"]):
         raise UserError(f"the window cache of {folder} does not match its corpus; delete "
                         f"{paths.cache_dir() / 'windows'} and train again")
     data["facing_goal"], data["has_facing_goal"] = facing_goals(corpus, index)
+    data["contact_frame"], data["contact_hand"] = contact_frames(corpus, index, spec)
     return data
 
 
@@ -228,6 +230,8 @@ class WindowBatches:
         facing = d["facing_goal"][rows].copy() if "facing_goal" in d else np.zeros((b, 2), np.float32)
         has_facing = d["has_facing_goal"][rows] if "has_facing_goal" in d else np.zeros(b, bool)
         hands = d["motion"][rows, self.history - 1][:, list(sk.INDEX_FINGERS)].copy()
+        contact = d["contact_frame"][rows] if "contact_frame" in d else np.full(b, -1, np.int64)
+        contact_hand = d["contact_hand"][rows].copy() if "contact_hand" in d else np.zeros(b, np.int64)
         flip = (rng.random(b) < 0.5) if self.mirror else np.zeros(b, bool)
         if flip.any():
             motion[flip] = motion[flip][:, :, list(sk.MIRROR)] * np.array([1.0, -1.0, 1.0], np.float32)
@@ -236,6 +240,7 @@ class WindowBatches:
             pelvis[flip, 1] *= -1
             facing[flip, 1] *= -1
             hands[flip] = hands[flip][:, ::-1] * np.array([1.0, -1.0, 1.0], np.float32)  # left <-> right, y -> -y
+            contact_hand[flip] = 1 - contact_hand[flip]
             text[flip] = d["text_swapped"][text[flip]]
         return {
             "motion": torch.from_numpy(np.ascontiguousarray(motion, np.float32)).reshape(b, motion.shape[1], -1),
@@ -251,6 +256,8 @@ class WindowBatches:
             "facing_goal": torch.from_numpy(facing.astype(np.float32)),
             "has_facing_goal": torch.from_numpy(np.asarray(has_facing, bool)),
             "hands_now": torch.from_numpy(np.ascontiguousarray(hands, np.float32)),
+            "contact_frame": torch.from_numpy(np.asarray(contact, np.int64)),
+            "contact_hand": torch.from_numpy(np.asarray(contact_hand, np.int64)),
             "need_scene": torch.from_numpy(d["need_scene"][rows].astype(bool)),
             "stage_end": torch.from_numpy(d["stage_end"][rows].astype(np.float32)),
         }
