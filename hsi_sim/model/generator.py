@@ -69,10 +69,10 @@ class MotionGenerator:
 
         ``guide(x0, t)`` sees and returns normalized predictions (B, W, 28 · 3)."""
         cfg = self.cfg
-        hist = self.normalize(torch.as_tensor(np.asarray(history), dtype=torch.float32))
-        b = hist.shape[0]
-        hist = hist.reshape(b, cfg.history, -1)
-        cond = {**cond, "hands_now": hands_now(torch.as_tensor(np.asarray(history), dtype=torch.float32))}
+        metres = torch.as_tensor(np.asarray(history), dtype=torch.float32)
+        b = metres.shape[0]
+        hist = self.normalize(metres).reshape(b, cfg.history, -1)
+        cond = {**cond, "hands_now": hands_now(metres)}
         tokens = self.network.condition_tokens(cond)
         if self.guidance != 1.0:
             null = self.network.condition_tokens({**cond, "drop_text": torch.ones(b, dtype=torch.bool)})
