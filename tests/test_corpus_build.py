@@ -99,6 +99,18 @@ def test_turn_on_the_spot_steps_to_the_new_heading():
     assert _bone_std_mm(piece.joints) < 1.0 and piece.joints[:, :, 2].min() > -0.01
 
 
+def test_seated_hold_is_checked_and_recorded():
+    from hsi_sim.corpus.build import _source, seated_hold_range
+    from hsi_sim.errors import UserError
+
+    assert seated_hold_range(None) is None and seated_hold_range([2, 4]) == (2.0, 4.0)
+    for bad in ([4, 2], [0.1, 1.0], [2, 30]):
+        with pytest.raises(UserError, match="--seated-hold .*0.5 <= LO <= HI <= 10"):
+            seated_hold_range(bad)
+    assert _source(3, 7, None) == "hsi-sim corpus build, seed 3, sequence 7"  # default builds: unchanged
+    assert _source(3, 7, None, (2.0, 4.0)).endswith(", seated hold 2-4 s")
+
+
 def test_focused_sequence_favours_the_chosen_motion_types():
     from collections import Counter
 

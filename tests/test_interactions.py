@@ -47,6 +47,26 @@ def test_sit_down_lands_on_the_anchor_with_planted_feet(sat):
     assert 0.5 * FPS < piece.frames - s <= 1.5 * FPS
 
 
+def test_a_longer_seated_hold_stays_seated_breathing(start):
+    """hold=(3, 3): 3 s seated after the "seated" frame (the clip sits ~1.4 s: its last seated pose
+    held), the pelvis on the anchor, the feet planted, the upper body still moving a little; the
+    frames before the hold are those of the default draw's."""
+    anchor = np.array([-0.9, 0.5, 0.55])
+    base = ia.sit_down(start, anchor, 2.4, 0.45, np.random.default_rng(11))
+    long = ia.sit_down(start, anchor, 2.4, 0.45, np.random.default_rng(11), hold=(3.0, 3.0))
+    s = long.events["seated"]
+    assert s == base.events["seated"] and long.frames - s == pytest.approx(3.0 * FPS, abs=2)
+    _check_bones(long.joints)
+    seated = long.joints[s:]
+    assert np.linalg.norm(seated[:, 0] - anchor, axis=-1).max() < 0.10  # the clip settles into the seat
+    assert np.ptp(seated[-int(1.5 * FPS):, 0], axis=0).max() < 0.01  # then stays there
+    assert np.linalg.norm(seated[:, list(sk.FEET), :2] - seated[0, list(sk.FEET), :2], axis=-1).max() < 0.02
+    head = seated[-int(FPS):, sk.INDEX["head"]]
+    assert 1e-4 < np.ptp(head, axis=0).max() < 0.03  # breathing, not frozen, not moving off
+    with pytest.raises(ValueError):
+        ia.sit_down(start, np.array([-1.0, 0.0, 0.3]), 0.0, 0.45, np.random.default_rng(0), hold=(3.0, 3.0))
+
+
 def test_stand_up_rises_over_the_seated_feet(sat):
     _, _, piece = sat
     seated = piece.joints[-1]

@@ -22,6 +22,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     b.add_argument("--focus", nargs="+", metavar="MOTION",
                    help="favour the activities that make these motion types (e.g. sit_down lie_down reach), "
                         "approached in varied ways, in the scenes that afford them")
+    b.add_argument("--seated-hold", nargs=2, type=float, metavar=("LO", "HI"),
+                   help="seconds each sit-down stays seated before its stand-up, uniform in [LO, HI] "
+                        "(default: the clip's own 0.8-1.4 s; longer holds breathe in its last seated pose)")
     m = sub.add_parser("merge", help="concatenate corpora into one", description="Concatenate corpora (their "
                        "sequences, segments and arrays, in the order given) into one corpus folder.")
     m.add_argument("folders", type=Path, nargs="+", metavar="CORPUS", help="corpus folders, two or more")
@@ -61,16 +64,17 @@ def run(args: argparse.Namespace) -> int:
         print(f"{path}: {len(motions)} motion types")
         return 0
     if args.corpus_command == "build":
-        from hsi_sim.corpus.build import build_corpus, focus_motions
+        from hsi_sim.corpus.build import build_corpus, focus_motions, seated_hold_range
         from hsi_sim.paths import mocap_root
 
-        focus_motions(args.focus)  # a bad name is reported before anything else
+        focus_motions(args.focus)  # a bad name or range is reported before anything else
+        seated_hold_range(args.seated_hold)
         if mocap_root() is None:
             from hsi_sim.errors import UserError
 
             raise UserError("no motion data found; set HSI_SIM_MOCAP to the mocap folder (README, 'Motion data')")
         corpus = build_corpus(args.out, args.split, args.hours, args.seed, args.workers, args.generated,
-                              focus=args.focus)
+                              focus=args.focus, seated_hold=args.seated_hold)
     elif args.corpus_command == "merge":
         from hsi_sim.corpus.merge import merge_corpora
 

@@ -186,6 +186,7 @@ class SequenceBuilder:
     clear_reaches: bool = True  # reaches, pick-ups and put-downs see the scene's SDF (corpus/clearance.py)
     focus: tuple[str, ...] | None = None  # motion types to favour (focus_motions), with varied approaches
     lie_side: dict[str, float] = field(default_factory=dict)  # focused lies: the side of each bed used last
+    seated_hold: tuple[float, float] | None = None  # seconds seated at a sit-down's end (None: act.SEATED_HOLD)
 
     def __post_init__(self) -> None:
         data = self.scene.make_data()
@@ -372,7 +373,8 @@ class SequenceBuilder:
         seed = int(self.rng.integers(2 ** 62))
         best, best_gap = None, -np.inf
         for foot_min in SEAT_FOOT_STEPS:
-            down = act.sit_down(self.pose, anchor, facing, seat, np.random.default_rng(seed), foot_min=foot_min)
+            down = act.sit_down(self.pose, anchor, facing, seat, np.random.default_rng(seed), foot_min=foot_min,
+                                hold=self.seated_hold or act.SEATED_HOLD)
             gap = leg_clearance(down.joints[down.events["seated"]], self.scene.grid(), self.scene.index.bounds)
             if gap > best_gap:
                 best, best_gap = down, gap
@@ -734,23 +736,35 @@ def scenes_for(split: str, generated: int, seed: int) -> list[str]:
     return names
 
 
-def _source(seed: int, index: int, focus: tuple[str, ...] | None) -> str:
-    return f"hsi-sim corpus build, seed {seed}, sequence {index}" + (f", focus {' '.join(focus)}" if focus else "")
+def seated_hold_range(hold) -> tuple[float, float] | None:
+    """``hold`` ((lo, hi) seconds seated at the end of each sit-down, or None) checked: 0.5 <= lo <= hi <= 10."""
+    if hold is None:
+        return None
+    lo, hi = (float(v) for v in hold)
+    if not 0.5 <= lo <= hi <= 10.0:
+        raise UserError(f"--seated-hold {lo:g} {hi:g}: give two numbers of seconds, 0.5 <= LO <= HI <= 10")
+    return lo, hi
+
+
+def _source(seed: int, index: int, focus: tuple[str, ...] | None, seated_hold: tuple[float, float] | None = None) -> str:
+    return (f"hsi-sim corpus build, seed {seed}, sequence {index}" + (f", focus {' '.join(focus)}" if focus else "")
+            + (f", seated hold {seated_hold[0]:g}-{seated_hold[1]:g} s" if seated_hold else ""))
 
 
 def build_one(index: int, scene: str, seed: int, split: str, seconds: tuple[float, float] = (60.0, 180.0),
-              focus=None) -> Corpus:
+              focus=None, seated_hold=None) -> Corpus:
     """Sequence ``index`` (deterministic in (seed, index)) as a one-sequence corpus; ``focus``:
-    motion types to favour (:func:`focus_motions`; None: the default mix)."""
-    focus = focus_motions(focus)
+    motion types to favour (:func:`focus_motions`; None: the default mix); ``seated_hold``: (lo, hi)
+    seconds seated at the end of each sit-down (None: ``interactions.SEATED_HOLD``)."""
+    focus, seated_hold = focus_motions(focus), seated_hold_range(seated_hold)
     rng = np.random.default_rng([seed, index])
     db = _database()
     builder = SequenceBuilder(load_scene(scene), db, rng, text_split="train" if split == "train" else "all",
-                              focus=focus)
+                              focus=focus, seated_hold=seated_hold)
     seq, segs = builder.build(float(rng.uniform(*seconds)))
     seq.name = f"{Path(scene).stem}_{index:05d}"
     seq.scene = scene  # the reference it was loaded by: a library name, or a generated room's path
-    seq.source = _source(seed, index, focus)
+    seq.source = _source(seed, index, focus, seated_hold)
     return Corpus([seq], segs, {})
 
 
@@ -768,9 +782,9 @@ def _shard(out: Path, index: int) -> Path:
     return out / "shards" / f"{index:05d}"
 
 
-def _build_shard(args: tuple[int, str, int, str, str, tuple[str, ...] | None]) -> tuple[int, float]:
-    index, scene, seed, split, out, focus = args
-    corpus = build_one(index, scene, seed, split, focus=focus)
+def _build_shard(args: tuple) -> tuple[int, float]:
+    index, scene, seed, split, out, focus, seated_hold = args
+    corpus = build_one(index, scene, seed, split, focus=focus, seated_hold=seated_hold)
     corpus.save(_shard(Path(out), index))
     return index, corpus.sequences[0].frames / FPS
 
@@ -788,15 +802,17 @@ def focus_scenes(scenes: list[str], focus: tuple[str, ...], seed: int) -> list[s
 
 
 def build_corpus(out: str | os.PathLike, split: str = "train", hours: float = 1.0, seed: int = 0, workers: int = 1,
-                 generated: int = 8, progress: bool = True, focus=None) -> Corpus:
+                 generated: int = 8, progress: bool = True, focus=None, seated_hold=None) -> Corpus:
     """Build sequences until ``hours`` of motion exist (shards under ``out/shards`` are kept, so an
     interrupted build resumes where it stopped), then merge them into ``out`` (index.json +
     arrays.npz). Sequence i uses scene i mod len(scenes) and the random stream (seed, i).
 
     ``focus`` (motion types, :func:`focus_motions`): favour the activities that make them
     (FOCUS_SHARE of the draws, :func:`activity_weights`) with varied approaches, and cycle through
-    the scenes that afford them (:func:`focus_scenes`); the corpus's meta records it. Shards of
-    other settings (seed, focus) in ``out`` are refused."""
+    the scenes that afford them (:func:`focus_scenes`); the corpus's meta records it.
+    ``seated_hold`` ((lo, hi) s, :func:`seated_hold_range`): how long each sit-down stays seated
+    before its stand-up (None: the clip's own 0.8-1.4 s). Shards of other settings (seed, focus,
+    seated hold) in ``out`` are refused."""
     from concurrent.futures import ProcessPoolExecutor
 
     from tqdm import tqdm
@@ -805,7 +821,7 @@ def build_corpus(out: str | os.PathLike, split: str = "train", hours: float = 1.
         raise UserError(f"--split must be train or eval, got {split!r}")
     if hours <= 0 or workers < 1:
         raise UserError("--hours must be positive and --workers at least 1")
-    focus = focus_motions(focus)
+    focus, seated_hold = focus_motions(focus), seated_hold_range(seated_hold)
     out = Path(out)
     try:
         (out / "shards").mkdir(parents=True, exist_ok=True)
@@ -818,7 +834,7 @@ def build_corpus(out: str | os.PathLike, split: str = "train", hours: float = 1.
     for shard in sorted((out / "shards").glob("[0-9]*")):
         if (shard / "index.json").is_file():
             seq = Corpus.load(shard).sequences[0]
-            if seq.source != _source(seed, int(shard.name), focus):
+            if seq.source != _source(seed, int(shard.name), focus, seated_hold):
                 raise UserError(f"{shard} was built by another build ({seq.source}); use another --out or the same settings")
             done[int(shard.name)] = seq.frames / FPS
     target = hours * 3600.0
@@ -831,7 +847,7 @@ def build_corpus(out: str | os.PathLike, split: str = "train", hours: float = 1.
                 batch = []
                 while len(batch) < max(workers, 1) * 2:
                     if index not in done:
-                        batch.append((index, scenes[index % len(scenes)], seed, split, str(out), focus))
+                        batch.append((index, scenes[index % len(scenes)], seed, split, str(out), focus, seated_hold))
                     index += 1
                 for i, seconds in pool.map(_build_shard, batch):
                     done[i] = seconds
@@ -840,7 +856,7 @@ def build_corpus(out: str | os.PathLike, split: str = "train", hours: float = 1.
                         break
     finally:
         bar.close()
-    return merge_shards(out, split, seed, focus)
+    return merge_shards(out, split, seed, focus, seated_hold)
 
 
 class _Serial:
@@ -856,9 +872,10 @@ class _Serial:
         return map(fn, items)
 
 
-def merge_shards(out: Path, split: str, seed: int, focus: tuple[str, ...] | None = None) -> Corpus:
+def merge_shards(out: Path, split: str, seed: int, focus: tuple[str, ...] | None = None,
+                 seated_hold: tuple[float, float] | None = None) -> Corpus:
     """All shards under ``out/shards`` as one corpus saved in ``out`` (meta: split, seed, hours,
-    licence, and the focus of a focused build)."""
+    licence, and the focus / seated hold of a build that set them)."""
     sequences, segments = [], []
     for shard in sorted((out / "shards").glob("[0-9]*")):
         if not (shard / "index.json").is_file():
@@ -871,6 +888,8 @@ def merge_shards(out: Path, split: str, seed: int, focus: tuple[str, ...] | None
     corpus = Corpus(sequences, segments, {"split": split, "seed": seed, "hours": 0.0, "licence": LICENCE})
     if focus:
         corpus.meta["focus"] = list(focus)
+    if seated_hold:
+        corpus.meta["seated_hold_s"] = list(seated_hold)
     corpus.meta["hours"] = round(corpus.hours, 4)
     corpus.save(out)
     return corpus

@@ -71,6 +71,10 @@ REST_CLIP = "bandai-namco/dataset-2/data/dataset-2_wave-right-hand_normal_001.bv
 LEG_REACH = 0.99
 #: smallest horizontal ankle distance in front of the hips when seated (m)
 SEATED_FOOT_MIN = 0.22
+#: seconds seated at the end of a sit-down (uniform): the clip's own settled seated frames (after
+#: 1.4 s it starts leaning into its rise); longer holds go on in the last of them, breathing
+#: (``sit_down``'s ``hold``)
+SEATED_HOLD = (0.8, 1.4)
 #: pelvis height over a sitting surface (m): the scene format's sit anchor convention
 SIT_ABOVE = 0.10
 #: stepping: largest turn (rad) and stride (m) per pair of steps
@@ -502,12 +506,16 @@ def _sit_track(start: Pose, anchor: np.ndarray, facing: float, rng: np.random.Ge
     desc.root = _retarget_path(desc.root, c.root[ph.d0], c.root[ph.s0], p_d, anchor)
     approach = _step_track(start, desc[0], seat.ankles, seat.feet, rng)
     poles = _foot_pole(seat.feet)
-    hold_n = min(_frames(hold_seconds), ph.s1 - ph.s0)
+    # the clip's seated frames up to SEATED_HOLD's longest (later ones lean into its rise), then its
+    # last one held
+    hold_n = min(_frames(hold_seconds), ph.s1 - ph.s0, _frames(SEATED_HOLD[1]))
     hold = c[ph.s0: ph.s0 + hold_n]
+    if _frames(hold_seconds) > hold_n:
+        hold = Pose.cat([hold, hold[hold_n - 1: hold_n].repeat(_frames(hold_seconds) - hold_n)])
     hold.root = anchor + (hold.root - c.root[ph.s0])
     rest = _hands_on_thighs(hold[0], seat.ankles, seat.feet, rng)
     arms = _ARMS_AND_COLLARS[2:]
-    w = ease(np.arange(hold_n) / _frames(0.7))[:, None]
+    w = ease(np.arange(len(hold)) / _frames(0.7))[:, None]
     hold.local[:, arms] = slerp(hold.local[:, arms], np.broadcast_to(rest.local[0, arms], hold.local[:, arms].shape), w)
     tracks = [approach, _Track.planted(desc[1:], seat.ankles, seat.feet, poles),
               _Track.planted(hold[1:], seat.ankles, seat.feet, poles)]
@@ -543,9 +551,11 @@ def _stand_track(seated: Pose, rng: np.random.Generator, hold_seconds: float) ->
 
 
 def sit_down(start_pose: np.ndarray, sit_anchor_pos: np.ndarray, facing_yaw: float, seat_height: float,
-             rng: np.random.Generator, foot_min: float = SEATED_FOOT_MIN) -> MotionPiece:
+             rng: np.random.Generator, foot_min: float = SEATED_FOOT_MIN,
+             hold: tuple[float, float] = SEATED_HOLD) -> MotionPiece:
     """Turn, step in front of the seat and sit so the pelvis lands on ``sit_anchor_pos`` (3,) facing
-    ``facing_yaw`` (rad); ends after 0.8-1.4 s seated. Events: "seated". ``seat_height`` (m) is the
+    ``facing_yaw`` (rad); ends after U(``hold``) s seated (default 0.8-1.4 s, the clip's own seated
+    frames; beyond them its last seated frame is held, breathing). Events: "seated". ``seat_height`` (m) is the
     seat surface, 0.40-0.75 m; the anchor must be 0-0.3 m above it (the scene format puts it 0.1 m
     above); the seated stance follows from the anchor's height, the ankles at least ``foot_min`` (m)
     in front of the hips (a seat whose front reaches the floor needs them beyond its front face)."""
@@ -554,7 +564,7 @@ def sit_down(start_pose: np.ndarray, sit_anchor_pos: np.ndarray, facing_yaw: flo
         raise ValueError(f"sit anchor at z={anchor[2]:.2f} m is not 0-0.3 m above the seat ({seat_height:.2f} m): "
                          "the anchor is the pelvis target, not the seat surface")
     start = fit_pose(start_pose)
-    track, seated = _sit_track(start, anchor, float(facing_yaw), rng, rng.uniform(0.8, 1.4), foot_min)
+    track, seated = _sit_track(start, anchor, float(facing_yaw), rng, rng.uniform(*hold), foot_min)
     pose = breathe(track.solve(), rng)
     return MotionPiece(pose.joints(), "sit_down", {"seated": seated}, source="cmu/113_15")
 
