@@ -12,7 +12,8 @@ data's key frame) — the model alone unless ``--guides``. The strict stage rule
 ``checks.success`` (on the generated joints) judges it; the figures are the success rate, the
 median seat distance, height and facing error at the stage's end, and how often the rule held
 over some 1 s of the stage at all (``held_once``: seated / lying well once, whether or not the
-stage ended there).
+stage ended there), and of the successful sits, how many stay seated (the rule holding at each
+second) for 3 s more as the stage goes on (``eval.runner.seated_hold``, one sample, no best-of-N).
 
 The start of each stage is described the same way for the corpus and for the eval's rollouts
 (``--eval-records``: ``hsi-sim eval``'s episode folders): the distance from the pelvis to the
@@ -36,6 +37,8 @@ from hsi_sim import skeleton as sk
 from hsi_sim.checks.success import StageJudge
 from hsi_sim.corpus.format import FPS
 from hsi_sim.errors import UserError
+from hsi_sim.eval.runner import SEATED_HOLD_S as HOLD_S
+from hsi_sim.eval.runner import seated_hold
 from hsi_sim.planner.stages import Stage
 from hsi_sim.rollout.engine import OUT_FPS, RolloutEngine, RolloutSettings
 from hsi_sim.rollout.policy import load_policy
@@ -92,6 +95,7 @@ def corpus_starts(folder: Path, kinds: list[str], limit: int, policy, guides: bo
                       pelvis_goal=np.asarray(seg.pelvis_goal), anchor=ANCHOR_KIND[seg.motion_type],
                       anchor_site=anchor.name)
         res = engine.run_stage(state, stage)
+        state.stages.append(res)
         judge = StageJudge(scene, np.stack(state.joints), None, [], None, OUT_FPS)
         ok, reason = judge.judge({**stage.as_json(), "start_frame": res.start, "end_frame": len(state.joints),
                                   "engine_reason": res.reason}, settings.arrive_m)
@@ -100,10 +104,11 @@ def corpus_starts(folder: Path, kinds: list[str], limit: int, policy, guides: bo
             if judge.judge({**stage.as_json(), "start_frame": res.start, "end_frame": end}, settings.arrive_m)[0]:
                 ever = (end - res.start) / OUT_FPS
                 break
+        held_s = seated_hold(engine, state) if ok and seg.motion_type == "sit_down" else 0.0
         final = float(anchor.facing) if seg.motion_type == "sit_down" else float(sk.heading(key))
         rows.append({"corpus": str(folder), "scene": seq.scene, "segment": int(corpus.segments.index(seg)),
                      "motion_type": seg.motion_type, "anchor": anchor.name, "success": bool(ok), "reason": reason,
-                     "held_once_s": ever,
+                     "held_once_s": ever, "held_after_s": held_s,
                      "details": {k: float(v) for k, v in judge.details.items() if isinstance(v, (int, float))},
                      "start": describe_start(joints[seg.start], np.asarray(seg.pelvis_goal), final),
                      "seconds": (len(state.joints) - 1) / OUT_FPS})
@@ -148,6 +153,9 @@ def _summary(rows: list[dict]) -> dict:
             s["success"] = float(np.mean([r["success"] for r in rs]))
         if "held_once_s" in rs[0]:
             s["held_once"] = float(np.mean([r["held_once_s"] is not None for r in rs]))
+            ok = [r for r in rs if r["success"]]
+            if ok and kind == "sit_down":
+                s[f"held_{HOLD_S}s_of_successes"] = float(np.mean([r["held_after_s"] >= HOLD_S for r in ok]))
         det = [r["details"] for r in rs if "details" in r]
         for k in ("seat_distance_m", "height_off_m", "facing_deg", "anchor_distance_m", "axis_deg"):
             v = [x[k] for x in det if k in x]

@@ -79,6 +79,42 @@ def test_sit_held_less_than_a_second_fails(living, standing):
     assert not r["success"] and "seated in 21/31 of the last frames" in r["reason"], r["reason"]
 
 
+def test_seated_hold_counts_the_seconds_the_sit_rule_keeps_holding(living, standing):
+    """eval.runner.seated_hold: the stage goes on (here a stand-in engine's hold appends the frames)
+    on a copy of the state, judged each second; a body rising 1.5 s in holds 1 s; the state is untouched."""
+    from types import SimpleNamespace
+
+    from hsi_sim.eval.runner import seated_hold
+
+    a = _anchor(living, "sofa_0:sit_1")
+    stage = Stage("scene_interaction", "sit_down", "sit on the sofa", target="sofa_0", pelvis_goal=a.pos[:2],
+                  anchor="sit", anchor_site=a.name)
+    seated = _seated(standing, a, 0.0)
+
+    def engine(rise_after_s: float | None):
+        def hold(state, res, windows, seated=False):
+            assert seated is True  # the hold test asks for the sit to go on
+            down = state.joints[0]
+            for i in range(windows * 42):
+                pose = state.joints[-1].copy()
+                if rise_after_s is not None and i >= rise_after_s * 30:
+                    pose[:, 2] = down[:, 2] + 0.3
+                state.joints.append(pose)
+        return SimpleNamespace(cfg=SimpleNamespace(frames=16, history=2, fps=10.0), scene=living,
+                               settings=RolloutSettings(), hold=hold)
+
+    def state(success: bool = True) -> RolloutState:
+        st = RolloutState([seated[0], seated[0]], list(seated), [{} for _ in seated])
+        st.stages.append(StageResult(stage, start=0, end=len(seated), success=success, reason="seated"))
+        return st
+
+    st = state()
+    assert seated_hold(engine(None), st) == 3.0
+    assert len(st.joints) == FRAMES  # judged on a copy
+    assert seated_hold(engine(1.5), state()) == 1.0
+    assert seated_hold(engine(None), state(success=False)) is None
+
+
 def _lying(standing, anchor, axis_off_deg: float) -> np.ndarray:
     rel = standing - standing[sk.PELVIS]
     # lie on the back: the body's up (+z) along +x (then the anchor's axis), its front (+x) up

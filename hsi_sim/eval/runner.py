@@ -9,10 +9,12 @@ Metrics (DESIGN.md): penetration after DIMOS on 10,475 skin points (the floor ex
 sliding after NeMF (cm per frame at 30 fps), arrival = the final pelvis within ``ARRIVE_M`` of the
 goal; reaching (the paper's object reaching: walk towards the object, then reach it) error = index
 knuckle to target where the reach ended (``checks.success.reach_end``), time used = first frame
-within ``REACHED_M`` from the trial's start, success within ``REACH_OK_M``."""
+within ``REACHED_M`` from the trial's start, success within ``REACH_OK_M``; a sit trial that ends
+seated is held ``SEATED_HOLD_S`` more (``seated_hold``, on a copy: the episode is unchanged)."""
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -20,11 +22,12 @@ from pathlib import Path
 import numpy as np
 
 from hsi_sim import skeleton as sk
-from hsi_sim.checks.success import FINGER, reach_end
+from hsi_sim.checks.success import FINGER, StageJudge, reach_end
 from hsi_sim.rollout.engine import OUT_FPS, RolloutSettings
 
 ARRIVE_M = 0.5  # the paper's locomotion success radius
 REACHED_M, REACH_OK_M = 0.20, 0.06
+SEATED_HOLD_S = 3  # s a sit that ended seated is held in the hold test (issue 12: "stay down for 3 s")
 
 #: suite -> row -> (what it is, settings change, need_scene)
 ROWS: dict[str, dict[str, str]] = {
@@ -184,6 +187,7 @@ def episode(ctx: Context, trial: dict, row: str, folder: Path | None = None) -> 
     except UserError as e:
         return {"success": False, "failed_stage": "plan", "reason": f"planner: {e}", "stages": [], "badness": 1e6}
     meta["stages"] = [r.as_json() for r in state.stages]
+    held = seated_hold(engine, state) if trial.get("kind") == "sit" else None
     ep = finish(scene, state, meta, checks=False, arrive_m=settings.arrive_m)
     if folder is not None:
         save_episode(folder, ep)
@@ -200,7 +204,31 @@ def episode(ctx: Context, trial: dict, row: str, folder: Path | None = None) -> 
                                                "engine_reason", "strict", "start_frame", "end_frame")} for s in stages],
             "seconds": ep.frames / OUT_FPS, "rigidity": ep.meta.get("rigidity"),
             "key_frame": int(min(ep.frames, (first or {"end_frame": ep.frames})["end_frame"]) - 1),
-            "badness": 0.0 if first is None else 1.0 + stages.index(first) if first in stages else 1.0}
+            "badness": 0.0 if first is None else 1.0 + stages.index(first) if first in stages else 1.0,
+            "seated_hold_s": held}
+
+
+def seated_hold(engine, state, seconds: int = SEATED_HOLD_S) -> float | None:
+    """The hold test of a rollout whose last stage is a successful sit-down: on a copy of ``state``
+    the stage goes on for ``seconds`` s (``RolloutEngine.hold``: same text, goal and progress count,
+    one sample per window, no best-of-N); returns the whole seconds for which the strict sit rule
+    (``checks.success``, generated joints, judged each second over the second before) kept holding,
+    0-``seconds``; None when the last stage is not a successful sit-down."""
+    if not state.stages or state.stages[-1].stage.motion_type != "sit_down" or not state.stages[-1].success:
+        return None
+    st = copy.deepcopy(state)
+    res = st.stages[-1]
+    end0 = len(st.joints)
+    per_window = (engine.cfg.frames - engine.cfg.history) / engine.cfg.fps
+    engine.hold(st, res, int(math.ceil(seconds / per_window)), seated=True)
+    judge = StageJudge(engine.scene, np.stack(st.joints), None, [], None, OUT_FPS)
+    held = 0
+    for k in range(1, seconds + 1):
+        record = {**res.stage.as_json(), "start_frame": res.start, "end_frame": end0 + int(k * OUT_FPS)}
+        if not judge.judge(record, engine.settings.arrive_m)[0]:
+            break
+        held = k
+    return float(held)
 
 
 RUNNERS = {"locomotion": locomotion, "reaching": reaching, "episodes": episode}

@@ -11,7 +11,7 @@ from collections import Counter
 
 import numpy as np
 
-from hsi_sim.eval.runner import ROWS
+from hsi_sim.eval.runner import ROWS, SEATED_HOLD_S
 
 
 def stat(values) -> dict:
@@ -84,6 +84,9 @@ def episodes(records: list[dict]) -> dict:
                      "crashed": len(bad), "failures": dict(fails.most_common())}
             if kind in ("sit", "multi_step", "get_up"):
                 entry["median_sit_facing_deg"] = _median(_stage_figure(rs, "sit_down", "facing_deg"))
+            held = [r["seated_hold_s"] for r in rs if r.get("seated_hold_s") is not None]
+            if kind == "sit" and held:
+                entry["seated_hold_given_seated"] = stat([float(h >= SEATED_HOLD_S) for h in held])
             if kind == "get_up":
                 got = [s for r in rs for s in r.get("stages", []) if s["motion_type"] in ("stand_up", "get_up")]
                 entry["rise_success_given_reached"] = stat([float(s["success"]) for s in got])
@@ -178,6 +181,9 @@ def markdown(results: dict) -> str:
                 e = t[row][kind]
                 if e.get("median_sit_facing_deg") is not None:
                     extra.append(f"{kind}: median sit facing error {e['median_sit_facing_deg']:.0f}°")
+                if "seated_hold_given_seated" in e:
+                    extra.append(f"{kind}: stays seated {SEATED_HOLD_S} s more once seated (one sample): "
+                                 f"{_f(e['seated_hold_given_seated'], 2)}")
                 if "rise_success_given_reached" in e:
                     extra.append(f"get up once seated / lying: {_f(e['rise_success_given_reached'], 2)}")
             rig = t[row]["rigidity"]

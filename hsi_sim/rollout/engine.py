@@ -463,13 +463,14 @@ class RolloutEngine:
             if off(state.joints10[-1]) < TURNED:
                 break
 
-    def hold(self, state: RolloutState, res: StageResult, windows: int) -> None:
+    def hold(self, state: RolloutState, res: StageResult, windows: int, seated: bool = False) -> None:
         """Go on with an ended stage for ``windows`` windows (same text, goal and progress count), so an
         episode ends settled in its last stage (holding, after a gesture) rather than on its first frame.
-        A sit or lie down is not held: it ended only once seated / lying for 1 s (its strict rule), and
-        past that the model stands up again — the corpus follows every sit-down with a stand-up, so no
-        window of "staying seated" exists to generate."""
-        if res.stage.motion_type in SEAT_HEIGHTS:
+        A sit or lie down is not held unless ``seated`` (the hold test of a policy trained on seated
+        holds, ``corpus build --seated-hold``): it ended only once seated / lying for 1 s (its strict
+        rule), and past that a model trained on the default corpus stands up again — every sit-down
+        there is followed by a stand-up within 1.4 s."""
+        if res.stage.motion_type in SEAT_HEIGHTS and not seated:
             return
         text = self.policy.text.encode([res.stage.text])[0]
         for _ in range(windows):
