@@ -99,8 +99,9 @@ def corpus_starts(folder: Path, kinds: list[str], limit: int, policy, guides: bo
         judge = StageJudge(scene, np.stack(state.joints), None, [], None, OUT_FPS)
         ok, reason = judge.judge({**stage.as_json(), "start_frame": res.start, "end_frame": len(state.joints),
                                   "engine_reason": res.reason}, settings.arrive_m)
+        details = {k: float(v) for k, v in judge.details.items() if isinstance(v, (int, float))}
         ever = None  # the first time (s into the stage) the rule held over the 1 s before it
-        for end in range(res.start + int(OUT_FPS), len(state.joints) + 1, 10):
+        for end in [*range(res.start + int(OUT_FPS), len(state.joints), 10), len(state.joints)]:
             if judge.judge({**stage.as_json(), "start_frame": res.start, "end_frame": end}, settings.arrive_m)[0]:
                 ever = (end - res.start) / OUT_FPS
                 break
@@ -109,7 +110,7 @@ def corpus_starts(folder: Path, kinds: list[str], limit: int, policy, guides: bo
         rows.append({"corpus": str(folder), "scene": seq.scene, "segment": int(corpus.segments.index(seg)),
                      "motion_type": seg.motion_type, "anchor": anchor.name, "success": bool(ok), "reason": reason,
                      "held_once_s": ever, "held_after_s": held_s,
-                     "details": {k: float(v) for k, v in judge.details.items() if isinstance(v, (int, float))},
+                     "details": details,
                      "start": describe_start(joints[seg.start], np.asarray(seg.pelvis_goal), final),
                      "seconds": (len(state.joints) - 1) / OUT_FPS})
     return rows
