@@ -35,9 +35,9 @@ def main() -> None:
                             bounds=scene.index.bounds) as r:
         if args.after:
             segs = [s for s in segs if s.motion_type == args.after and s.key_frame is not None][: max(1, args.tiles // 4)]
-            segs = [s for s in segs for _ in range(4)]
-            picks = [min(f, s.end - 1, len(qpos) - 1) for s in segs[::4]
+            picks = [min(f, s.end - 1, len(qpos) - 1) for s in segs
                      for f in (s.key_frame, s.key_frame + 30, s.key_frame + 60, s.end - 1)]
+            segs = [s for s in segs for _ in range(4)]  # one per tile, for the listing below
         else:
             picks = [min(s.key_frame if s.key_frame is not None else (s.start + s.end) // 2, len(qpos) - 1)
                      for s in segs][: args.tiles]

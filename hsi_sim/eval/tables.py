@@ -84,8 +84,8 @@ def episodes(records: list[dict]) -> dict:
                      "crashed": len(bad), "failures": dict(fails.most_common())}
             if kind in ("sit", "multi_step", "get_up"):
                 entry["median_sit_facing_deg"] = _median(_stage_figure(rs, "sit_down", "facing_deg"))
-            held = [r["seated_hold_s"] for r in rs if r.get("seated_hold_s") is not None]
-            if kind == "sit" and held:
+            held = [r["seated_hold_s"] for r in rs if r.get("seated_hold_s") is not None]  # sit trials only
+            if held:
                 entry["seated_hold_given_seated"] = stat([float(h >= SEATED_HOLD_S) for h in held])
             if kind == "get_up":
                 got = [s for r in rs for s in r.get("stages", []) if s["motion_type"] in ("stand_up", "get_up")]
