@@ -76,7 +76,8 @@ def test_weld_follows_the_hand_and_release_rests(scene):
 
 def test_put_down_levels_the_object_and_lifts_it_clear(scene):
     """A tilted box let go with its corners in a table is first lifted clear, so it rests on the table
-    (not thrown off it); upright() keeps the yaw and restores the resting tilt."""
+    (not thrown off it); upright() keeps the yaw and restores the resting tilt, turning about the
+    grasp site (the part in the hand stays where the hand is)."""
     tr = ObjectTracker.start(scene, 30.0)
     cup = next(o.name for o in scene.index.dynamic_objects if o.category in ("cup", "mug"))
     rest = tr.poses[cup].copy()
@@ -87,6 +88,12 @@ def test_put_down_levels_the_object_and_lifts_it_clear(scene):
     np.testing.assert_allclose(tr.upright(cup, np.r_[rest[:3], tilted], 0.0)[3:], tilted)
     half = tr.upright(cup, np.r_[rest[:3], tilted], 0.5)[3:]
     assert 0.5 < abs(half @ tilted) < 1.0
+    site = scene.grasp_site(cup)
+    assert np.linalg.norm(site) > 0.01  # a site off the origin, so turning about the origin would move it
+
+    def site_at(pose):
+        return Rotation.from_quat(pose[3:], scalar_first=True).apply(site) + pose[:3]
+    np.testing.assert_allclose(site_at(level), site_at(np.r_[rest[:3], tilted]), atol=1e-9)
     sunk = rest + np.r_[0.0, 0.0, -0.03, 0, 0, 0, 0]  # 3 cm into its table
     lifted = lift_clear(scene, cup, sunk, {n: p for n, p in tr.poses.items() if n != cup})
     assert lifted[2] > sunk[2] + 0.02

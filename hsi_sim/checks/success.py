@@ -105,12 +105,6 @@ class StageJudge:
         end = min(int(stage["end_frame"]), n)
         return max(0, min(int(stage["start_frame"]), end - 1)), end
 
-    def _grasp_site(self, name: str) -> np.ndarray:
-        """The object's grasp site in its body frame (3,) (its origin without one)."""
-        obj, m = self.scene.object(name), self.scene.model
-        site = next((x.site_id for x in obj.anchors if x.kind == "grasp"), None)
-        return m.site_pos[site].copy() if site is not None and m.site_bodyid[site] == obj.body_id else np.zeros(3)
-
     def _min_skin_sdf(self, frame: int) -> float:
         from hsi_sim.checks.metrics import skin_distances
         from hsi_sim.checks.surface import sample_surface
@@ -210,7 +204,7 @@ class StageJudge:
             g = stage.get("grasp_frame")
             if g is None:
                 return False, f"no grasp ({said or 'the hand never closed on it'})"
-            point = grasp_point(self._grasp_site(target), self.objects[g, self.names.index(target)])
+            point = grasp_point(self.scene.grasp_site(target), self.objects[g, self.names.index(target)])
             d = float(np.linalg.norm(self.played[g, finger] - point))
             self.details = {"grasp_error_m": d}
             return d <= GRASP_M, f"played index knuckle {d:.3f} m from the grasp point at the weld (rule: <= {GRASP_M} m)"
@@ -235,7 +229,7 @@ class StageJudge:
         target = stage.get("target")
         if target in self.names:
             f = min(int(stage["release_frame"]), len(self.played) - 1)
-            point = grasp_point(self._grasp_site(target), self.objects[f, self.names.index(target)])
+            point = grasp_point(self.scene.grasp_site(target), self.objects[f, self.names.index(target)])
             gap = float(np.linalg.norm(self.played[f, FINGER[stage.get("hand") or "right"]] - point))
             self.details["hand_to_object_m"] = gap
             if gap > HAND_AT_OBJECT_M:

@@ -10,8 +10,8 @@ Putting down: a hand carries an object at whatever tilt the grasp gave it, and a
 1 cm above a surface has corners inside it, which MuJoCo resolves by throwing it (measured: books
 put on a bed ended on the floor 0.7 m away). So on the last ``LEVEL_M`` m to the place point the
 held object turns towards upright (:meth:`ObjectTracker.upright`: its resting tilt from the
-scene file, the yaw nearest its current one, slerped by the approach), and at release it is
-lifted out of any penetration (:func:`lift_clear`) before MuJoCo takes it."""
+scene file, the yaw nearest its current one, slerped by the approach; it turns about its grasp
+site, so the part in the hand stays in the hand), and at release it is lifted out of any penetration (:func:`lift_clear`) before MuJoCo takes it."""
 
 from __future__ import annotations
 
@@ -105,24 +105,22 @@ class ObjectTracker:
 
     def upright(self, name: str, pose: np.ndarray, weight: float) -> np.ndarray:
         """``pose`` (7,) turned by ``weight`` in [0, 1] towards upright: R_up = Rz(ψ) R_rest, ψ the
-        yaw of R R_rest^T (the z-rotation nearest it), slerped from R."""
+        yaw of R R_rest^T (the z-rotation nearest it), slerped from R to R'; about the grasp site s
+        (object frame), so its world point p + R s stays put: p' = p + (R − R') s."""
         if weight <= 0.0:
             return pose
         rest = Rotation.from_quat(self.rest[name], scalar_first=True)
         now = Rotation.from_quat(pose[3:], scalar_first=True)
         m = (now * rest.inv()).as_matrix()
         up = Rotation.from_euler("z", np.arctan2(m[1, 0] - m[0, 1], m[0, 0] + m[1, 1])) * rest
-        q = Slerp([0.0, 1.0], Rotation.concatenate([now, up]))([min(weight, 1.0)])[0].as_quat(scalar_first=True)
-        return np.r_[pose[:3], q]
+        turned = Slerp([0.0, 1.0], Rotation.concatenate([now, up]))([min(weight, 1.0)])[0]
+        site = self.scene.grasp_site(name)
+        return np.r_[pose[:3] + now.apply(site) - turned.apply(site), turned.as_quat(scalar_first=True)]
 
     def grasp_point(self, name: str) -> np.ndarray:
         """World position (3,) of the object's grasp site at its current pose (its origin without one)."""
-        obj = self.scene.object(name)
-        m = self.scene.model
-        site = next((a.site_id for a in obj.anchors if a.kind == "grasp"), None)
-        local = m.site_pos[site] if site is not None and m.site_bodyid[site] == obj.body_id else np.zeros(3)
         pose = self.poses[name]
-        return quat_to_matrix(pose[3:]) @ local + pose[:3]
+        return quat_to_matrix(pose[3:]) @ self.scene.grasp_site(name) + pose[:3]
 
     def grasp(self, name: str, hand: str, joints: np.ndarray, frame: int) -> None:
         """Weld ``name`` to ``hand`` at the relative pose of output frame ``frame`` (joints (28, 3))."""

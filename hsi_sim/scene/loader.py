@@ -170,6 +170,12 @@ class Scene:
         except KeyError:
             raise UserError(f"no object {name!r} in {self.name}; objects: {', '.join(self.index.objects)}") from None
 
+    def grasp_site(self, name: str) -> np.ndarray:
+        """Object ``name``'s grasp site in its body frame (3,) m (its origin when it has none)."""
+        obj, m = self.object(name), self.model
+        site = next((a.site_id for a in obj.anchors if a.kind == "grasp"), None)
+        return m.site_pos[site].copy() if site is not None and m.site_bodyid[site] == obj.body_id else np.zeros(3)
+
 
 # -- finding and reading files -----------------------------------------------------------------
 def library_manifest() -> list[dict]:
