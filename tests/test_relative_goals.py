@@ -139,6 +139,29 @@ def test_generator_takes_the_knuckles_from_the_history():
     assert np.abs(guided - a).max() > 1e-5
 
 
+def test_goal_guidance_per_stage_kind():
+    """goal_guidance_stages: the named stage kinds sample with their own scale, the others with
+    goal_guidance; an explicit scale overrides both; unknown kinds and unguidable policies are refused."""
+    torch.manual_seed(2)
+    cfg = replace(RELATIVE, goal_dropout=0.1, goal_guidance_stages={"locomotion": 3.0})
+    net = MotionDenoiser(cfg)
+    gen = MotionGenerator(net, STATS)
+    assert gen.goal_scale("locomotion") == 3.0 and gen.goal_scale("reach") == 1.0 and gen.goal_scale(None) == 1.0
+    assert MotionGenerator(net, STATS, goal_guidance=2.0).goal_scale("locomotion") == 2.0
+    torch.nn.init.normal_(net.goal.mlps[1][0].weight, std=1.0)
+    hist = np.zeros((1, 2, 28, 3), np.float32)
+    c = {k: v[:1] for k, v in _conditions(1).items() if k != "hands_now"}
+    c["stage"] = torch.tensor([1])
+    run = {kind: gen.sample(hist, c, torch.Generator().manual_seed(0), stage_kind=kind) for kind in ("locomotion", "reach")}
+    plain = gen.sample(hist, c, torch.Generator().manual_seed(0))
+    np.testing.assert_array_equal(run["reach"], plain)
+    assert np.abs(run["locomotion"] - plain).max() > 1e-5
+    with pytest.raises(UserError, match="unknown stage kind.*walking; known: locomotion"):
+        replace(RELATIVE, goal_dropout=0.1, goal_guidance_stages={"walking": 2.0})
+    with pytest.raises(UserError, match="goal_dropout > 0"):
+        replace(RELATIVE, goal_dropout=0.0, goal_guidance_stages={"locomotion": 2.0})
+
+
 def test_balanced_weights_and_weighted_rows():
     segment = np.array([0] * 90 + [1] * 10)
     types = ["walk", "sit_down"]

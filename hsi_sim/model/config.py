@@ -10,6 +10,7 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 
 from hsi_sim.errors import UserError
+from hsi_sim.vocabulary.stages import STAGES
 
 SCENE_INPUTS = ("dual", "single", "walkable")
 SAMPLERS = ("ddpm", "ddim")
@@ -32,7 +33,9 @@ class GeneratorConfig:
     points in the window's frame (the paper's), "relative" — also the hand goal from each index
     knuckle of the last given frame and, for sitting / lying, the facing the body should end in;
     ``goal_dropout`` the probability of dropping the whole goal in training; ``goal_guidance`` the
-    default scale of guidance on the goal at sampling (``model.generator``; 1 = none)."""
+    default scale of guidance on the goal at sampling (``model.generator``; 1 = none);
+    ``goal_guidance_stages`` the scale for the stage kinds it names (e.g. {"locomotion": 3,
+    "scene_interaction": 3}: strong for walks and sits, the default for reaches and releases)."""
 
     frames: int = 16
     history: int = 2
@@ -58,6 +61,7 @@ class GeneratorConfig:
     goal_features: str = "position"  # "position" | "relative" (model.goal_encoder)
     goal_dropout: float = 0.0
     goal_guidance: float = 1.0
+    goal_guidance_stages: dict[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.locomotion_goal not in ("stage", "path"):
@@ -66,8 +70,13 @@ class GeneratorConfig:
             raise UserError(f"goal_features {self.goal_features!r} is not one of {', '.join(GOAL_FEATURES)}")
         if not 0.0 <= self.goal_dropout < 1.0:
             raise UserError(f"goal_dropout must be in [0, 1), got {self.goal_dropout}")
-        if self.goal_guidance != 1.0 and self.goal_dropout == 0.0:
+        guided = self.goal_guidance != 1.0 or any(g != 1.0 for g in self.goal_guidance_stages.values())
+        if guided and self.goal_dropout == 0.0:
             raise UserError("goal_guidance needs a generator trained with goal_dropout > 0 (it never saw a dropped goal)")
+        unknown = sorted(set(self.goal_guidance_stages) - set(STAGES))
+        if unknown:
+            raise UserError(f"goal_guidance_stages names unknown stage kind(s) {', '.join(unknown)}; "
+                            f"known: {', '.join(STAGES)}")
         if self.scene_input not in SCENE_INPUTS:
             raise UserError(f"scene_input {self.scene_input!r} is not one of {', '.join(SCENE_INPUTS)}")
         if self.sampler not in SAMPLERS:

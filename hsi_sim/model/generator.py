@@ -5,7 +5,7 @@ conditions (``denoiser`` docstring) and returns the canonical window (B, W, 28, 
 first H frames are the history exactly. Classifier-free guidance on the text:
 x0 = x0(∅) + s · (x0(text) − x0(∅)) for ``guidance`` s ≠ 1; on the goal (a policy trained with
 ``goal_dropout``): x0 = x0(no goal) + g · (x0 − x0(no goal)) for ``goal_guidance`` g ≠ 1 (default
-the config's), applied after the text's. The "relative" goal's ``hands_now`` is taken from the history here."""
+the config's; per stage kind :meth:`MotionGenerator.goal_scale`), applied after the text's. The "relative" goal's ``hands_now`` is taken from the history here."""
 
 from __future__ import annotations
 
@@ -46,6 +46,12 @@ class MotionGenerator:
         self.sampler = make_sampler(name, self.schedule, steps, guide_steps)
         self.guidance = float(guidance)
         self.goal_guidance = float(cfg.goal_guidance if goal_guidance is None else goal_guidance)
+        self.goal_guidance_stages = {} if goal_guidance is not None else dict(cfg.goal_guidance_stages)
+
+    def goal_scale(self, stage_kind: str | None) -> float:
+        """The goal-guidance scale g for a window of ``stage_kind``: the config's per-stage scale where
+        it names that kind (unless an explicit ``goal_guidance`` was given), else ``goal_guidance``."""
+        return float(self.goal_guidance_stages.get(stage_kind, self.goal_guidance))
 
     source: str = "this generator"  # what to name when its output is unusable
 
@@ -64,11 +70,14 @@ class MotionGenerator:
 
     @torch.no_grad()
     def sample(self, history: np.ndarray | torch.Tensor, cond: dict[str, torch.Tensor],
-               generator: torch.Generator | None = None, guide: Guide | None = None) -> np.ndarray:
+               generator: torch.Generator | None = None, guide: Guide | None = None,
+               stage_kind: str | None = None) -> np.ndarray:
         """history (B, H, 28, 3) canonical metres -> window (B, W, 28, 3) canonical metres (float32).
 
-        ``guide(x0, t)`` sees and returns normalized predictions (B, W, 28 · 3)."""
+        ``guide(x0, t)`` sees and returns normalized predictions (B, W, 28 · 3); ``stage_kind`` picks
+        the goal-guidance scale (:meth:`goal_scale`)."""
         cfg = self.cfg
+        g_goal = self.goal_scale(stage_kind)
         metres = torch.as_tensor(np.asarray(history), dtype=torch.float32)
         b = metres.shape[0]
         hist = self.normalize(metres).reshape(b, cfg.history, -1)
@@ -76,7 +85,7 @@ class MotionGenerator:
         tokens = self.network.condition_tokens(cond)
         if self.guidance != 1.0:
             null = self.network.condition_tokens({**cond, "drop_text": torch.ones(b, dtype=torch.bool)})
-        if self.goal_guidance != 1.0:
+        if g_goal != 1.0:
             no_goal = self.network.condition_tokens({**cond, "drop_goal": torch.ones(b, dtype=torch.bool)})
 
         def denoise(x: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
@@ -84,9 +93,9 @@ class MotionGenerator:
             if self.guidance != 1.0:
                 x0_null = self.network(x, t, null)
                 x0 = x0_null + self.guidance * (x0 - x0_null)
-            if self.goal_guidance != 1.0:
+            if g_goal != 1.0:
                 x0_free = self.network(x, t, no_goal)
-                x0 = x0_free + self.goal_guidance * (x0 - x0_free)
+                x0 = x0_free + g_goal * (x0 - x0_free)
             return x0
 
         x0 = self.sampler.sample(denoise, (b, cfg.frames, cfg.joints * 3), hist, generator, guide)

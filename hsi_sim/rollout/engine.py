@@ -297,7 +297,7 @@ class RolloutEngine:
             if heading_goal is not None and self.settings.turn_guidance else None
         guide = compose(turn, body, self.guidance.frame(origin, yaw) if self.guidance is not None else None, reach, seat)
         canon_hist = sk.to_frame(hist[None], origin[None], np.array([yaw]))
-        window = self.policy.generator.sample(canon_hist, cond, self.generator, guide)[0].astype(np.float64)
+        window = self.policy.generator.sample(canon_hist, cond, self.generator, guide, stage.kind)[0].astype(np.float64)
         t2 = time.perf_counter()
         p = self.policy.stage_end_probability(window, text, progress)
         t3 = time.perf_counter()
