@@ -111,6 +111,36 @@ def test_seated_hold_is_checked_and_recorded():
     assert _source(3, 7, None, (2.0, 4.0)).endswith(", seated hold 2-4 s")
 
 
+def test_seat_approach_widens_where_focused_sits_start():
+    """--seat-approach: a tucked desk chair is approached within 75 degrees of its facing by default,
+    from beside and behind it (beyond 90 degrees) when the build allows 170; bad values are refused."""
+    import math
+
+    from hsi_sim.corpus.build import SEAT_ANGLE, SequenceBuilder, _database, _source, seat_approach_angle
+    from hsi_sim.errors import UserError
+    from hsi_sim.scene.loader import load_scene
+
+    assert seat_approach_angle(None, None) is None and seat_approach_angle(170, ("sit_down",)) == 170.0
+    with pytest.raises(UserError, match="--seat-approach 200: .*30-180 degrees"):
+        seat_approach_angle(200, ("sit_down",))
+    with pytest.raises(UserError, match="add --focus sit_down"):
+        seat_approach_angle(120, ("reach",))
+    assert _source(3, 7, ("sit_down",), None, 170.0).endswith("focus sit_down, seats approached within 170 deg")
+    scene = load_scene("office_01")
+    a = next(a for a in scene.object("chair_0").anchors if a.kind == "sit")
+    u = np.array([math.cos(a.facing), math.sin(a.facing)])
+    angles = {}
+    for deg in (math.degrees(SEAT_ANGLE), 170.0):
+        b = SequenceBuilder(scene, _database(), np.random.default_rng(0), focus=("sit_down",),
+                            seat_angle=math.radians(deg))
+        spots = [s for s in (b._seat_approach(a) for _ in range(12)) if s is not None]  # None: no free way found
+        assert len(spots) >= 6
+        rel = np.array([s - a.pos[:2] for s in spots])
+        angles[deg] = np.degrees(np.arccos(rel @ u / np.linalg.norm(rel, axis=1)))
+    assert angles[75.0].max() <= 75.5
+    assert angles[170.0].max() <= 170.5 and (angles[170.0] > 90.0).mean() >= 0.5
+
+
 def test_focused_sequence_favours_the_chosen_motion_types():
     from collections import Counter
 

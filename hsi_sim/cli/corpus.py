@@ -25,6 +25,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     b.add_argument("--seated-hold", nargs=2, type=float, metavar=("LO", "HI"),
                    help="seconds each sit-down stays seated before its stand-up, uniform in [LO, HI] "
                         "(default: the clip's own 0.8-1.4 s; longer holds breathe in its last seated pose)")
+    b.add_argument("--seat-approach", type=float, metavar="DEG",
+                   help="with --focus sit_down: the widest angle off a seat's facing that the walk to it may end "
+                        "at, 30-180 (default 75; 180: from beside and behind as well)")
     m = sub.add_parser("merge", help="concatenate corpora into one", description="Concatenate corpora (their "
                        "sequences, segments and arrays, in the order given) into one corpus folder.")
     m.add_argument("folders", type=Path, nargs="+", metavar="CORPUS", help="corpus folders, two or more")
@@ -64,17 +67,17 @@ def run(args: argparse.Namespace) -> int:
         print(f"{path}: {len(motions)} motion types")
         return 0
     if args.corpus_command == "build":
-        from hsi_sim.corpus.build import build_corpus, focus_motions, seated_hold_range
+        from hsi_sim.corpus.build import build_corpus, focus_motions, seat_approach_angle, seated_hold_range
         from hsi_sim.paths import mocap_root
 
-        focus_motions(args.focus)  # a bad name or range is reported before anything else
+        seat_approach_angle(args.seat_approach, focus_motions(args.focus))  # bad input is reported before anything else
         seated_hold_range(args.seated_hold)
         if mocap_root() is None:
             from hsi_sim.errors import UserError
 
             raise UserError("no motion data found; set HSI_SIM_MOCAP to the mocap folder (README, 'Motion data')")
         corpus = build_corpus(args.out, args.split, args.hours, args.seed, args.workers, args.generated,
-                              focus=args.focus, seated_hold=args.seated_hold)
+                              focus=args.focus, seated_hold=args.seated_hold, seat_approach=args.seat_approach)
     elif args.corpus_command == "merge":
         from hsi_sim.corpus.merge import merge_corpora
 

@@ -187,6 +187,7 @@ class SequenceBuilder:
     focus: tuple[str, ...] | None = None  # motion types to favour (focus_motions), with varied approaches
     lie_side: dict[str, float] = field(default_factory=dict)  # focused lies: the side of each bed used last
     seated_hold: tuple[float, float] | None = None  # seconds seated at a sit-down's end (None: act.SEATED_HOLD)
+    seat_angle: float = SEAT_ANGLE  # focused sits: the widest angle (rad) off the seat's facing a walk may end at
 
     def __post_init__(self) -> None:
         data = self.scene.make_data()
@@ -335,14 +336,15 @@ class SequenceBuilder:
 
     def _seat_approach(self, a) -> np.ndarray | None:
         """Focused sits: a spot on the walkable map SEAT_AROUND m from sit anchor ``a``, within
-        SEAT_ANGLE of its facing (so seats are approached from the side as well as from the front),
+        ``seat_angle`` (SEAT_ANGLE unless the build sets it) of its facing (so seats are approached
+        from the side as well as from the front; up to 180 degrees: from beside and behind as well),
         from which the way to the seated stance is clear of the furniture (SEAT_WAY at the heights
         SEAT_WAY_Z, over the first 80 % of it); None when there is none."""
         u = np.array([math.cos(a.facing), math.sin(a.facing)])
         xy = self.nav.to_xy(np.argwhere(self.nav.walkable))
         rel = xy - a.pos[:2]
         d = np.linalg.norm(rel, axis=1)
-        ok = np.flatnonzero((d >= SEAT_AROUND[0]) & (d <= SEAT_AROUND[1]) & (rel @ u >= math.cos(SEAT_ANGLE) * d))
+        ok = np.flatnonzero((d >= SEAT_AROUND[0]) & (d <= SEAT_AROUND[1]) & (rel @ u >= math.cos(self.seat_angle) * d))
         if len(ok) == 0:
             return None
         if self.sdf is None:
@@ -746,25 +748,43 @@ def seated_hold_range(hold) -> tuple[float, float] | None:
     return lo, hi
 
 
-def _source(seed: int, index: int, focus: tuple[str, ...] | None, seated_hold: tuple[float, float] | None = None) -> str:
+def seat_approach_angle(degrees, focus: tuple[str, ...] | None) -> float | None:
+    """``degrees`` (the widest angle off a seat's facing that a focused sit's walk may end at, or
+    None for SEAT_ANGLE) checked: 30-180, and only for a build focused on sit_down."""
+    if degrees is None:
+        return None
+    if not 30.0 <= float(degrees) <= 180.0:
+        raise UserError(f"--seat-approach {float(degrees):g}: give the widest angle off the seat's facing, 30-180 degrees")
+    if not focus or "sit_down" not in focus:
+        raise UserError("--seat-approach shapes focused sits only; add --focus sit_down")
+    return float(degrees)
+
+
+def _source(seed: int, index: int, focus: tuple[str, ...] | None, seated_hold: tuple[float, float] | None = None,
+            seat_approach: float | None = None) -> str:
     return (f"hsi-sim corpus build, seed {seed}, sequence {index}" + (f", focus {' '.join(focus)}" if focus else "")
-            + (f", seated hold {seated_hold[0]:g}-{seated_hold[1]:g} s" if seated_hold else ""))
+            + (f", seated hold {seated_hold[0]:g}-{seated_hold[1]:g} s" if seated_hold else "")
+            + (f", seats approached within {seat_approach:g} deg" if seat_approach else ""))
 
 
 def build_one(index: int, scene: str, seed: int, split: str, seconds: tuple[float, float] = (60.0, 180.0),
-              focus=None, seated_hold=None) -> Corpus:
+              focus=None, seated_hold=None, seat_approach=None) -> Corpus:
     """Sequence ``index`` (deterministic in (seed, index)) as a one-sequence corpus; ``focus``:
     motion types to favour (:func:`focus_motions`; None: the default mix); ``seated_hold``: (lo, hi)
-    seconds seated at the end of each sit-down (None: ``interactions.SEATED_HOLD``)."""
+    seconds seated at the end of each sit-down (None: ``interactions.SEATED_HOLD``);
+    ``seat_approach``: the widest angle (deg) off a seat's facing a focused sit's walk ends at
+    (:func:`seat_approach_angle`; None: SEAT_ANGLE)."""
     focus, seated_hold = focus_motions(focus), seated_hold_range(seated_hold)
+    seat_approach = seat_approach_angle(seat_approach, focus)
     rng = np.random.default_rng([seed, index])
     db = _database()
     builder = SequenceBuilder(load_scene(scene), db, rng, text_split="train" if split == "train" else "all",
-                              focus=focus, seated_hold=seated_hold)
+                              focus=focus, seated_hold=seated_hold,
+                              seat_angle=math.radians(seat_approach) if seat_approach else SEAT_ANGLE)
     seq, segs = builder.build(float(rng.uniform(*seconds)))
     seq.name = f"{Path(scene).stem}_{index:05d}"
     seq.scene = scene  # the reference it was loaded by: a library name, or a generated room's path
-    seq.source = _source(seed, index, focus, seated_hold)
+    seq.source = _source(seed, index, focus, seated_hold, seat_approach)
     return Corpus([seq], segs, {})
 
 
@@ -783,8 +803,8 @@ def _shard(out: Path, index: int) -> Path:
 
 
 def _build_shard(args: tuple) -> tuple[int, float]:
-    index, scene, seed, split, out, focus, seated_hold = args
-    corpus = build_one(index, scene, seed, split, focus=focus, seated_hold=seated_hold)
+    index, scene, seed, split, out, focus, seated_hold, seat_approach = args
+    corpus = build_one(index, scene, seed, split, focus=focus, seated_hold=seated_hold, seat_approach=seat_approach)
     corpus.save(_shard(Path(out), index))
     return index, corpus.sequences[0].frames / FPS
 
@@ -802,7 +822,8 @@ def focus_scenes(scenes: list[str], focus: tuple[str, ...], seed: int) -> list[s
 
 
 def build_corpus(out: str | os.PathLike, split: str = "train", hours: float = 1.0, seed: int = 0, workers: int = 1,
-                 generated: int = 8, progress: bool = True, focus=None, seated_hold=None) -> Corpus:
+                 generated: int = 8, progress: bool = True, focus=None, seated_hold=None,
+                 seat_approach=None) -> Corpus:
     """Build sequences until ``hours`` of motion exist (shards under ``out/shards`` are kept, so an
     interrupted build resumes where it stopped), then merge them into ``out`` (index.json +
     arrays.npz). Sequence i uses scene i mod len(scenes) and the random stream (seed, i).
@@ -811,8 +832,10 @@ def build_corpus(out: str | os.PathLike, split: str = "train", hours: float = 1.
     (FOCUS_SHARE of the draws, :func:`activity_weights`) with varied approaches, and cycle through
     the scenes that afford them (:func:`focus_scenes`); the corpus's meta records it.
     ``seated_hold`` ((lo, hi) s, :func:`seated_hold_range`): how long each sit-down stays seated
-    before its stand-up (None: the clip's own 0.8-1.4 s). Shards of other settings (seed, focus,
-    seated hold) in ``out`` are refused."""
+    before its stand-up (None: the clip's own 0.8-1.4 s). ``seat_approach`` (deg,
+    :func:`seat_approach_angle`): focused sits' walks end within it of the seat's facing (None:
+    SEAT_ANGLE). Shards of other settings (seed, focus, seated hold, seat approach) in ``out`` are
+    refused."""
     from concurrent.futures import ProcessPoolExecutor
 
     from tqdm import tqdm
@@ -822,6 +845,7 @@ def build_corpus(out: str | os.PathLike, split: str = "train", hours: float = 1.
     if hours <= 0 or workers < 1:
         raise UserError("--hours must be positive and --workers at least 1")
     focus, seated_hold = focus_motions(focus), seated_hold_range(seated_hold)
+    seat_approach = seat_approach_angle(seat_approach, focus)
     out = Path(out)
     try:
         (out / "shards").mkdir(parents=True, exist_ok=True)
@@ -834,7 +858,7 @@ def build_corpus(out: str | os.PathLike, split: str = "train", hours: float = 1.
     for shard in sorted((out / "shards").glob("[0-9]*")):
         if (shard / "index.json").is_file():
             seq = Corpus.load(shard).sequences[0]
-            if seq.source != _source(seed, int(shard.name), focus, seated_hold):
+            if seq.source != _source(seed, int(shard.name), focus, seated_hold, seat_approach):
                 raise UserError(f"{shard} was built by another build ({seq.source}); use another --out or the same settings")
             done[int(shard.name)] = seq.frames / FPS
     target = hours * 3600.0
@@ -847,7 +871,8 @@ def build_corpus(out: str | os.PathLike, split: str = "train", hours: float = 1.
                 batch = []
                 while len(batch) < max(workers, 1) * 2:
                     if index not in done:
-                        batch.append((index, scenes[index % len(scenes)], seed, split, str(out), focus, seated_hold))
+                        batch.append((index, scenes[index % len(scenes)], seed, split, str(out), focus, seated_hold,
+                                      seat_approach))
                     index += 1
                 for i, seconds in pool.map(_build_shard, batch):
                     done[i] = seconds
@@ -856,7 +881,7 @@ def build_corpus(out: str | os.PathLike, split: str = "train", hours: float = 1.
                         break
     finally:
         bar.close()
-    return merge_shards(out, split, seed, focus, seated_hold)
+    return merge_shards(out, split, seed, focus, seated_hold, seat_approach)
 
 
 class _Serial:
@@ -873,9 +898,9 @@ class _Serial:
 
 
 def merge_shards(out: Path, split: str, seed: int, focus: tuple[str, ...] | None = None,
-                 seated_hold: tuple[float, float] | None = None) -> Corpus:
+                 seated_hold: tuple[float, float] | None = None, seat_approach: float | None = None) -> Corpus:
     """All shards under ``out/shards`` as one corpus saved in ``out`` (meta: split, seed, hours,
-    licence, and the focus / seated hold of a build that set them)."""
+    licence, and the focus / seated hold / seat approach of a build that set them)."""
     sequences, segments = [], []
     for shard in sorted((out / "shards").glob("[0-9]*")):
         if not (shard / "index.json").is_file():
@@ -890,6 +915,8 @@ def merge_shards(out: Path, split: str, seed: int, focus: tuple[str, ...] | None
         corpus.meta["focus"] = list(focus)
     if seated_hold:
         corpus.meta["seated_hold_s"] = list(seated_hold)
+    if seat_approach:
+        corpus.meta["seat_approach_deg"] = seat_approach
     corpus.meta["hours"] = round(corpus.hours, 4)
     corpus.save(out)
     return corpus
