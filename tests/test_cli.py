@@ -139,3 +139,12 @@ def test_viewer_loads_a_retargeted_file(tmp_path, capsys, fk_motion):
     assert "20 frames" in capsys.readouterr().out
     with pytest.raises(SystemExit, match="not found"):
         viewer_main([str(tmp_path / "none.npz"), "--check"])
+
+
+def test_corpus_build_refuses_a_seat_approach_without_a_sit_focus(capsys, tmp_path):
+    code, _, err = run_cli(capsys, "corpus", "build", "--out", str(tmp_path / "c"), "--seat-approach", "120")
+    assert_one_line_error(code, err, "--seat-approach", "--focus sit_down")
+    code, _, err = run_cli(capsys, "corpus", "build", "--out", str(tmp_path / "c"), "--focus", "sit_down",
+                           "--seat-approach", "10")
+    assert_one_line_error(code, err, "--seat-approach 10", "30-180 degrees")
+    assert not (tmp_path / "c").exists()  # refused before anything was written
