@@ -112,6 +112,32 @@ def test_tiny_generator_overfits(tmp_path):
     assert result.validation["val_loss"] < first / 10, (first, result.validation)
 
 
+def test_bone_error_measures_stretched_bones_in_cm2():
+    """bone_error: zero for a rigidly moved skeleton, (2 cm)² = 4 when every bone of every generated
+    frame is 2 cm longer; the history frames are not counted."""
+    from hsi_sim.train.tasks import bone_error
+
+    rng = np.random.default_rng(0)
+    mean, std = torch.zeros(28, 3), torch.full((28, 3), 0.05)
+    pose = torch.tensor(rng.normal(scale=0.3, size=(28, 3)), dtype=torch.float32)
+    x0 = (pose[None, None].repeat(2, 16, 1, 1) / 0.05).reshape(2, 16, 84)
+    moved = ((pose + torch.tensor([0.3, -0.2, 0.1]))[None, None].repeat(2, 16, 1, 1) / 0.05).reshape(2, 16, 84)
+    assert float(bone_error(moved, x0, mean, std, 2)) < 1e-6
+    grown = pose.clone()  # every bone 2 cm longer, rebuilt from the root (parents come first in PARENTS)
+    for j in range(28):
+        p = sk.PARENTS[j]
+        if p >= 0:
+            d = pose[j] - pose[p]
+            grown[j] = grown[p] + d * (1 + 0.02 / d.norm())
+    stretched = (grown[None, None].repeat(2, 16, 1, 1) / 0.05).reshape(2, 16, 84)
+    stretched[:, :2] = x0[:, :2]  # history frames unchanged
+    assert float(bone_error(stretched, x0, mean, std, 2)) == pytest.approx(4.0, rel=1e-3)
+    task = GeneratorTask(TINY_G, bone_loss=0.1, stats=STATS)
+    assert task.bone_loss == 0.1
+    with pytest.raises(ValueError, match="statistics"):
+        GeneratorTask(TINY_G, bone_loss=0.1)
+
+
 def test_resume_continues_exactly(tmp_path):
     """A run interrupted (Ctrl-C) at step 6 and resumed ends with the weights of an uninterrupted run."""
     data = _synthetic(seed=1)

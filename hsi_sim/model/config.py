@@ -127,6 +127,7 @@ class TrainConfig:
     mirror: bool = True
     velocity_loss: float = 1.0
     contact_loss: float = 0.0  # weight of the contact hand's knuckle at its contact frames (train.tasks)
+    bone_loss: float = 0.0  # weight of the bone-length error, cm² (train.tasks)
     max_hours: float = 0.0  # stop (resumably) after this wall time; 0 = no limit
     balance: float = 0.0  # draw windows with weight n_type ** -balance (n_type: windows of its motion type); 0 = uniform
 

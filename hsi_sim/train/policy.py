@@ -83,7 +83,7 @@ def train_policy(kind: str, corpus: str | os.PathLike, eval_corpus: str | os.Pat
     else:
         stats = compute_stats(train_corpus, WindowSpec(stride=tcfg.window_stride))
     if kind == "generator":
-        task = GeneratorTask(net_cfg, tcfg.velocity_loss, tcfg.contact_loss)
+        task = GeneratorTask(net_cfg, tcfg.velocity_loss, tcfg.contact_loss, tcfg.bone_loss, stats)
     else:
         pos = float(train_data["stage_end"].mean())
         task = SchedulerTask(net_cfg, pos_weight=(1 - pos) / max(pos, 1e-6))

@@ -4,6 +4,9 @@
   L = ‖x̂0 − x0‖² over frames H..W−1 + λ_vel ‖Δx̂0 − Δx0‖² over the frame differences from H−1 on,
   + λ_contact · mean over the windows holding a hand contact (grasp, touch, release) of
   ‖x̂0 − x0‖² of that hand's index knuckle at the contact frame and its neighbours (normalized units),
+  + λ_bone · mean over bones and generated frames of (|x̂0_j − x̂0_parent(j)| − |x0_j − x0_parent(j)|)²
+  in cm² (metres from the motion statistics; the data's bones are the skeleton's, so this holds the
+  generated skeleton rigid),
   with x_t = √ᾱ_t x0 + √(1 − ᾱ_t) ε, t ~ U{1..T}, and x_t's history frames set to x0's (clean, as
   in sampling); the text is dropped with probability ``text_dropout`` and, independently, the whole
   goal with probability ``goal_dropout`` (classifier-free guidance on either).
@@ -58,11 +61,31 @@ def contact_error(pred: torch.Tensor, x0: torch.Tensor, frame: torch.Tensor, han
     return torch.stack(err).mean()
 
 
+def bone_error(pred: torch.Tensor, x0: torch.Tensor, mean: torch.Tensor, std: torch.Tensor, history: int) -> torch.Tensor:
+    """Mean squared difference (cm²) between the predicted and the true bone lengths over the generated
+    frames. pred / x0 (B, W, 28 · 3) normalized; mean / std (28, 3) m."""
+    b, w = pred.shape[:2]
+    kids = [j for j in range(sk.NUM_JOINTS) if sk.PARENTS[j] >= 0]
+    parents = [sk.PARENTS[j] for j in kids]
+
+    def lengths(x: torch.Tensor) -> torch.Tensor:
+        m = x.view(b, w, -1, 3)[:, history:] * std + mean
+        return (m[:, :, kids] - m[:, :, parents]).norm(dim=-1)
+
+    return (((lengths(pred) - lengths(x0)) * 100.0) ** 2).mean()
+
+
 class GeneratorTask:
     kind = "generator"
 
-    def __init__(self, cfg: GeneratorConfig, velocity_loss: float = 1.0, contact_loss: float = 0.0) -> None:
+    def __init__(self, cfg: GeneratorConfig, velocity_loss: float = 1.0, contact_loss: float = 0.0,
+                 bone_loss: float = 0.0, stats: dict | None = None) -> None:
         self.cfg, self.velocity_loss, self.contact_loss = cfg, float(velocity_loss), float(contact_loss)
+        self.bone_loss = float(bone_loss)
+        if self.bone_loss > 0 and stats is None:
+            raise ValueError("the bone loss needs the motion statistics (metres from normalized units)")
+        self.mean, self.std = ((torch.as_tensor(np.asarray(stats[k]), dtype=torch.float32) for k in ("mean", "std"))
+                               if stats is not None else (None, None))
         self.schedule = NoiseSchedule(cfg.diffusion_steps)
 
     def build(self) -> MotionDenoiser:
@@ -80,6 +103,8 @@ class GeneratorTask:
             loss = loss + self.velocity_loss * F.mse_loss(pred[:, h:] - pred[:, h - 1:-1], x0[:, h:] - x0[:, h - 1:-1])
         if self.contact_loss > 0 and "contact_frame" in batch:
             loss = loss + self.contact_loss * contact_error(pred, x0, batch["contact_frame"], batch["contact_hand"], h)
+        if self.bone_loss > 0:
+            loss = loss + self.bone_loss * bone_error(pred, x0, self.mean, self.std, h)
         return loss
 
     def loss(self, model: MotionDenoiser, batch: dict, gen: torch.Generator) -> torch.Tensor:
