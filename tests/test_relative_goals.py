@@ -156,6 +156,14 @@ def test_goal_guidance_per_stage_kind():
     plain = gen.sample(hist, c, torch.Generator().manual_seed(0))
     np.testing.assert_array_equal(run["reach"], plain)
     assert np.abs(run["locomotion"] - plain).max() > 1e-5
+    # the guided and goal-free predictions share one batch: the same as two separate calls
+    x, t = torch.randn(1, cfg.frames, 84), torch.tensor([7])
+    tokens = net.eval().condition_tokens({**c, "hands_now": torch.zeros(1, 2, 3)})
+    free = net.condition_tokens({**c, "hands_now": torch.zeros(1, 2, 3), "drop_goal": torch.ones(1, dtype=torch.bool)})
+    with torch.no_grad():
+        both = net(x.repeat(2, 1, 1), t.repeat(2), torch.cat([tokens, free])).split(1)
+        torch.testing.assert_close(both[0], net(x, t, tokens), atol=1e-5, rtol=1e-5)
+        torch.testing.assert_close(both[1], net(x, t, free), atol=1e-5, rtol=1e-5)
     with pytest.raises(UserError, match="unknown stage kind.*walking; known: locomotion"):
         replace(RELATIVE, goal_dropout=0.1, goal_guidance_stages={"walking": 2.0})
     with pytest.raises(UserError, match="goal_dropout > 0"):

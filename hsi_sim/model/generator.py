@@ -88,13 +88,18 @@ class MotionGenerator:
         if g_goal != 1.0:
             no_goal = self.network.condition_tokens({**cond, "drop_goal": torch.ones(b, dtype=torch.bool)})
 
+        variants = torch.cat([tokens] + ([null] if self.guidance != 1.0 else []) + ([no_goal] if g_goal != 1.0 else []))
+        k = len(variants) // b
+
         def denoise(x: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
-            x0 = self.network(x, t, tokens)
+            # the conditioned, text-free and goal-free predictions in one batch of k·B
+            out = self.network(x.repeat(k, 1, 1), t.repeat(k), variants).split(b) if k > 1 else [self.network(x, t, tokens)]
+            x0, rest = out[0], list(out[1:])
             if self.guidance != 1.0:
-                x0_null = self.network(x, t, null)
+                x0_null = rest.pop(0)
                 x0 = x0_null + self.guidance * (x0 - x0_null)
             if g_goal != 1.0:
-                x0_free = self.network(x, t, no_goal)
+                x0_free = rest.pop(0)
                 x0 = x0_free + g_goal * (x0 - x0_free)
             return x0
 
