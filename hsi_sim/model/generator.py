@@ -5,7 +5,8 @@ conditions (``denoiser`` docstring) and returns the canonical window (B, W, 28, 
 first H frames are the history exactly. Classifier-free guidance on the text:
 x0 = x0(∅) + s · (x0(text) − x0(∅)) for ``guidance`` s ≠ 1; on the goal (a policy trained with
 ``goal_dropout``): x0 = x0(no goal) + g · (x0 − x0(no goal)) for ``goal_guidance`` g ≠ 1 (default
-the config's; per stage kind :meth:`MotionGenerator.goal_scale`), applied after the text's. The "relative" goal's ``hands_now`` is taken from the history here."""
+the config's; per stage kind :meth:`MotionGenerator.goal_scale`), applied after the text's; the
+guided variants share one network call. The "relative" goal's ``hands_now`` is taken from the history here."""
 
 from __future__ import annotations
 
@@ -88,8 +89,8 @@ class MotionGenerator:
         if g_goal != 1.0:
             no_goal = self.network.condition_tokens({**cond, "drop_goal": torch.ones(b, dtype=torch.bool)})
 
-        variants = torch.cat([tokens] + ([null] if self.guidance != 1.0 else []) + ([no_goal] if g_goal != 1.0 else []))
-        k = len(variants) // b
+        extra = ([null] if self.guidance != 1.0 else []) + ([no_goal] if g_goal != 1.0 else [])
+        variants, k = (torch.cat([tokens, *extra]), 1 + len(extra)) if extra else (tokens, 1)
 
         def denoise(x: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
             # the conditioned, text-free and goal-free predictions in one batch of k·B

@@ -11,7 +11,8 @@ Putting down: a hand carries an object at whatever tilt the grasp gave it, and a
 put on a bed ended on the floor 0.7 m away). So on the last ``LEVEL_M`` m to the place point the
 held object turns towards upright (:meth:`ObjectTracker.upright`: its resting tilt from the
 scene file, the yaw nearest its current one, slerped by the approach; it turns about its grasp
-site, so the part in the hand stays in the hand), and at release it is lifted out of any penetration (:func:`lift_clear`) before MuJoCo takes it."""
+site, so the part in the hand stays in the hand), and at release it is lifted out of any
+penetration (:func:`lift_clear`) before MuJoCo takes it."""
 
 from __future__ import annotations
 
