@@ -27,8 +27,9 @@ def main() -> None:
     p.add_argument("out")
     p.add_argument("--video")
     p.add_argument("--tiles", type=int, default=12)
-    p.add_argument("--after", metavar="MOTION", help="key frame, +1 s, +2 s and last frame of each MOTION segment")
-    p.add_argument("--approach", metavar="MOTION", help="first frame, 1/3, 2/3 of the way to the key frame, and the "
+    which = p.add_mutually_exclusive_group()
+    which.add_argument("--after", metavar="MOTION", help="key frame, +1 s, +2 s and last frame of each MOTION segment")
+    which.add_argument("--approach", metavar="MOTION", help="first frame, 1/3, 2/3 of the way to the key frame, and the "
                    "key frame of each MOTION segment")
     args = p.parse_args()
     corpus = Corpus.load(args.corpus)

@@ -65,12 +65,11 @@ def bone_error(pred: torch.Tensor, x0: torch.Tensor, mean: torch.Tensor, std: to
     """Mean squared difference (cm²) between the predicted and the true bone lengths over the generated
     frames. pred / x0 (B, W, 28 · 3) normalized; mean / std (28, 3) m."""
     b, w = pred.shape[:2]
-    kids = [j for j in range(sk.NUM_JOINTS) if sk.PARENTS[j] >= 0]
-    parents = [sk.PARENTS[j] for j in kids]
+    parents = list(sk.PARENTS[1:])  # every joint but the pelvis ends the bone from its parent
 
     def lengths(x: torch.Tensor) -> torch.Tensor:
         m = x.view(b, w, -1, 3)[:, history:] * std + mean
-        return (m[:, :, kids] - m[:, :, parents]).norm(dim=-1)
+        return (m[:, :, 1:] - m[:, :, parents]).norm(dim=-1)
 
     return (((lengths(pred) - lengths(x0)) * 100.0) ** 2).mean()
 
