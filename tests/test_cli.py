@@ -27,7 +27,7 @@ def assert_one_line_error(code, err, *words):
 
 def test_help_of_every_subcommand():
     for cmd in ("info", "bench", "demo", "compose", "retarget", "navigate", "check", "scenes", "corpus", "train",
-                "preview", "rollout", "run"):
+                "policy", "preview", "rollout", "run"):
         out = subprocess.run([sys.executable, "-m", "hsi_sim.cli.main", cmd, "--help"], capture_output=True, text=True)
         assert out.returncode == 0 and "usage: hsi-sim " + cmd in out.stdout
 
@@ -148,3 +148,32 @@ def test_corpus_build_refuses_a_seat_approach_without_a_sit_focus(capsys, tmp_pa
                            "--seat-approach", "10")
     assert_one_line_error(code, err, "--seat-approach 10", "30-180 degrees")
     assert not (tmp_path / "c").exists()  # refused before anything was written
+
+
+def test_policy_route_and_show(capsys, tmp_path):
+    """`hsi-sim policy route` copies a generator in for one stage kind and rewrites the model card;
+    `show --json` lists which generator samples each kind; a bad kind or a missing source is one line."""
+    import shutil
+
+    from hsi_sim.paths import policies_dir
+
+    own = tmp_path / "own"
+    own.mkdir()
+    for name in ("generator.json", "generator.safetensors", "start_pose.json"):
+        shutil.copy(policies_dir() / "default" / name, own / name)
+    code, _, err = run_cli(capsys, "policy", "route", str(own), "--stage", "walking", "--generator", "default")
+    assert_one_line_error(code, err, "'walking' is not a stage kind")
+    code, _, err = run_cli(capsys, "policy", "route", str(own), "--stage", "locomotion")
+    assert_one_line_error(code, err, "--generator")
+    code, _, err = run_cli(capsys, "policy", "route", str(own), "--stage", "locomotion", "--generator", str(tmp_path / "x"))
+    assert_one_line_error(code, err, "no trained policy")
+    assert not (own / "policy.json").exists()
+    code, out, _ = run_cli(capsys, "policy", "route", str(own), "--stage", "locomotion", "--generator", "default")
+    assert code == 0 and "stages/locomotion" in out
+    assert "generator for locomotion windows" in (own / "README.md").read_text()
+    code, out, _ = run_cli(capsys, "policy", "show", str(own), "--json")
+    table = json.loads(out)["stage_generators"]
+    assert table["locomotion"] == str(own / "stages" / "locomotion") and table["reach"] == str(own)
+    code, out, _ = run_cli(capsys, "policy", "route", str(own), "--stage", "locomotion", "--generator", "own")
+    assert code == 0 and not (own / "stages" / "locomotion").exists()
+    assert "generator for locomotion" not in (own / "README.md").read_text()

@@ -315,3 +315,76 @@ def test_progress_cap_feeds_the_generator_a_capped_count(scene, tiny_policy, mon
         assert engine.model_progress(walk, 420) == 420
     with pytest.raises(UserError, match="progress_cap"):
         RolloutEngine(scene, tiny_policy, RolloutSettings(progress_cap="longest"))
+
+
+def _tiny_folder(folder, seed, **changes):
+    """A policy folder holding a tiny generator (weights drawn from ``seed``) and the start pose."""
+    from dataclasses import replace
+
+    from hsi_sim.model.checkpoint import save_network
+
+    torch.manual_seed(seed)
+    cfg = replace(PRESETS["tiny"]["generator"], **changes)
+    stats = {"mean": np.zeros((28, 3)), "std": np.full((28, 3), 0.3 + 0.1 * seed)}
+    save_network(folder, "generator", MotionDenoiser(cfg), cfg, stats)
+    pose = BodyShape.default().rest - BodyShape.default().rest[0] * (1, 1, 0)
+    (folder / "start_pose.json").write_text(json.dumps({"joints": pose.tolist()}))
+    return folder
+
+
+def test_stage_routes_sample_each_kind_from_its_generator(scene, tmp_path, monkeypatch):
+    """A policy folder routes locomotion windows to a generator of its own (``policy.json``, its copy
+    in stages/locomotion): the rollout samples walk and turn windows there, with that generator's
+    guides (its statistics), and every other window from the folder's own; routing back removes it."""
+    from hsi_sim.model.checkpoint import read_routes
+    from hsi_sim.rollout.policy import load_policy, route_stage
+
+    own, walker = _tiny_folder(tmp_path / "own", 0), _tiny_folder(tmp_path / "walker", 1)
+    assert route_stage(own, "locomotion", walker) == own / "stages" / "locomotion"
+    assert read_routes(own) == {"locomotion": own / "stages" / "locomotion"}
+    policy = load_policy(own, guide_steps=1)
+    loco, other = policy.generator_for("locomotion"), policy.generator_for("hand_held")
+    assert other is policy.generator and loco is not other and len(policy.generators) == 2
+    assert float(loco.std[0, 0]) == pytest.approx(0.4) and float(other.std[0, 0]) == pytest.approx(0.3)
+    walker_weights = MotionGenerator.load(walker).network.state_dict()
+    assert all(torch.equal(v, walker_weights[k]) for k, v in loco.network.state_dict().items())
+
+    calls = []
+    for name, g in (("own", other), ("walker", loco)):
+        real = g.sample
+        monkeypatch.setattr(g, "sample", lambda *a, _n=name, _r=real, **k: calls.append((_n, a[4])) or _r(*a, **k))
+    engine = RolloutEngine(scene, policy, RolloutSettings(seed=0, max_windows=2))
+    assert engine._guides[id(loco)].turn.std[0, 0] == pytest.approx(0.4)  # each generator's guides, its own statistics
+    nav = scene.walkable(0.25)
+    here = nav.nearest_walkable(np.array([0.0, 0.0]), 3.0)
+    goal = nav.nearest_walkable(here + np.array([1.5, 0.0]), 3.0)
+    state = engine.begin(_pose_at(here))
+    engine.run_stage(state, Stage("locomotion", "walk", "walk to the door", pelvis_goal=goal))
+    engine.run_stage(state, Stage("hand_held", "wave_right_hand", "wave", need_scene=False))
+    assert {n for n, kind in calls if kind == "locomotion"} == {"walker"}
+    assert [n for n, kind in calls if kind == "hand_held"] == ["own", "own"]
+
+    assert route_stage(own, "locomotion", None) is None
+    assert not (own / "policy.json").exists() and not (own / "stages" / "locomotion").exists()
+    assert load_policy(own).stage_generators == {}
+
+
+def test_stage_routes_refuse_mismatched_layouts_and_outside_folders(tmp_path):
+    from hsi_sim.rollout.policy import load_policy, route_stage
+
+    own = _tiny_folder(tmp_path / "own", 0)
+    longer = _tiny_folder(tmp_path / "longer", 1, frames=PRESETS["tiny"]["generator"].frames + 4)
+    with pytest.raises(UserError, match="frames differ"):
+        route_stage(own, "locomotion", longer)
+    with pytest.raises(UserError, match="not a stage kind"):
+        route_stage(own, "walking", own)
+    assert not (own / "policy.json").exists()  # nothing written by a refused route
+    (own / "policy.json").write_text(json.dumps({"stage_generators": {"locomotion": "../longer"}}))
+    with pytest.raises(UserError, match="outside the policy folder"):
+        load_policy(own)
+    (own / "policy.json").write_text(json.dumps({"stage_generators": {"locomotion": "stages/none"}}))
+    with pytest.raises(UserError, match="holds no generator.json"):
+        load_policy(own)
+    (own / "policy.json").write_text("{not json")
+    with pytest.raises(UserError, match="damaged"):
+        load_policy(own)

@@ -40,13 +40,13 @@ class Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from hsi_sim.cli import (bench, check, compose, corpus, demo, evaluate, export, info, inspect, navigate, preview,
-                             retarget, rollout, run, scenes, train, view)
+    from hsi_sim.cli import (bench, check, compose, corpus, demo, evaluate, export, info, inspect, navigate, policy,
+                             preview, retarget, rollout, run, scenes, train, view)
 
     parser = Parser(prog="hsi-sim", description="Text-driven character-scene interaction in MuJoCo.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for module in (info, bench, demo, compose, retarget, navigate, check, scenes, corpus, train, preview, rollout, run,
-                   evaluate, export, inspect, view):
+    for module in (info, bench, demo, compose, retarget, navigate, check, scenes, corpus, train, policy, preview,
+                   rollout, run, evaluate, export, inspect, view):
         p = sub.add_parser(module.NAME, help=module.HELP, description=module.__doc__)
         module.add_arguments(p)
         p.set_defaults(run=module.run)

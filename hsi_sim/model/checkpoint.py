@@ -5,7 +5,10 @@ EMA weights, float32) and ``KIND.json``: ``format_version``, ``kind``, ``config`
 dataclass), ``stats`` (the motion normalization mean / std (28, 3) in metres) and ``info``
 (training facts). Loading checks the version, the kind, the config fields and every tensor's
 name and shape, and turns a corrupt, truncated or mismatched file into a one-line
-:class:`UserError`. Writes are atomic (temporary file, then rename)."""
+:class:`UserError`. Writes are atomic (temporary file, then rename).
+
+``policy.json`` (optional, :func:`read_routes`) routes stage kinds to generators of their own in
+sub-folders (``hsi_sim.rollout.policy``)."""
 
 from __future__ import annotations
 
@@ -21,9 +24,11 @@ from safetensors.torch import load_file, save_file
 
 from hsi_sim.errors import UserError
 from hsi_sim.model.config import GeneratorConfig, SchedulerConfig, from_dict, to_dict
+from hsi_sim.vocabulary.stages import STAGES
 
 FORMAT_VERSION = 1
 KINDS = {"generator": GeneratorConfig, "scheduler": SchedulerConfig}
+ROUTES = "policy.json"  # optional: stage kind -> the sub-folder of its own generator
 
 
 def atomic_write_text(path: Path, text: str) -> None:
@@ -145,3 +150,28 @@ def load_network(folder: str | os.PathLike, kind: str, build) -> tuple[torch.nn.
     module = build(meta["config"])
     load_weights(module, Path(folder) / f"{kind}.safetensors")
     return module.eval(), meta
+
+
+def read_routes(folder: str | os.PathLike) -> dict[str, Path]:
+    """``policy.json``'s stage routes of ``folder``: stage kind -> generator folder (inside ``folder``);
+    {} without the file. A route to an unknown kind or outside the folder is a UserError."""
+    folder = Path(folder)
+    path = folder / ROUTES
+    if not path.is_file():
+        return {}
+    try:
+        routes = json.loads(path.read_text()).get("stage_generators", {})
+        if not isinstance(routes, dict) or not all(isinstance(v, str) for v in routes.values()):
+            raise ValueError("stage_generators must map stage kinds to folder names")
+    except (OSError, ValueError, AttributeError) as e:
+        raise UserError(f"{path} is damaged ({e}); write it again with `hsi-sim policy route`") from None
+    out = {}
+    for kind, sub in routes.items():
+        if kind not in STAGES:
+            raise UserError(f"{path} routes {kind!r}, which is not a stage kind ({', '.join(STAGES)}); fix or remove it")
+        target = (folder / sub).resolve()
+        if not target.is_relative_to(folder.resolve()):
+            raise UserError(f"{path} routes {kind} to {sub!r}, outside the policy folder; a policy folder must hold "
+                            "its generators (use `hsi-sim policy route`, which copies them in)")
+        out[kind] = folder / sub
+    return out

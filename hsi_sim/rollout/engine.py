@@ -64,6 +64,7 @@ from hsi_sim.conditions.voxels import LOCOMOTION_LOOKAHEAD, DynamicStamp, LocalV
 from hsi_sim.corpus.build import TURN_BEFORE_WALK
 from hsi_sim.errors import UserError
 from hsi_sim.model.denoiser import single_conditions
+from hsi_sim.model.generator import MotionGenerator
 from hsi_sim.planner.stages import Stage
 from hsi_sim.rollout.guidance import BodyGuidance, HandGuidance, ReachGuidance, SeatGuidance, TurnGuidance, compose
 from hsi_sim.rollout.objects import LEVEL_M, ObjectTracker
@@ -189,6 +190,16 @@ def start_pose(pose: np.ndarray, xy: np.ndarray, heading: float) -> np.ndarray:
     return sk.from_frame(p[None, None], np.array([xy[0], xy[1], 0.0]), np.asarray(heading))[0, 0]
 
 
+@dataclass
+class Guides:
+    """The last-step guides of one generator (built on its motion statistics); None: switched off."""
+    hand: HandGuidance | None
+    reach: ReachGuidance | None
+    seat: SeatGuidance | None
+    turn: TurnGuidance
+    body: BodyGuidance | None
+
+
 class RolloutEngine:
     def __init__(self, scene: Scene, policy: Policy, settings: RolloutSettings = RolloutSettings()) -> None:
         self.scene, self.policy, self.settings = scene, policy, settings
@@ -210,16 +221,8 @@ class RolloutEngine:
         self.objects = ObjectTracker.start(scene, OUT_FPS)
         names = list(self.objects.poses)
         self._adr = dict(zip(names, scene.object_qpos_index(names))) if names else {}
-        g = policy.generator
-        self.guidance = HandGuidance(self.grid, scene.index.bounds, g.mean.numpy(), g.std.numpy()) \
-            if settings.guidance and g.sampler.guide_steps > 0 else None
-        self.reach = ReachGuidance(g.mean.numpy(), g.std.numpy(), history=self.cfg.history) \
-            if settings.reach_guidance and g.sampler.guide_steps > 0 else None
-        self.seat = SeatGuidance(g.mean.numpy(), g.std.numpy(), history=self.cfg.history) \
-            if settings.seat_guidance and g.sampler.guide_steps > 0 else None
-        self.turn = TurnGuidance(g.mean.numpy(), g.std.numpy(), history=self.cfg.history, fps=self.cfg.fps)
-        self.body = BodyGuidance(self.grid, scene.index.bounds, g.mean.numpy(), g.std.numpy(), history=self.cfg.history) \
-            if settings.body_guidance and g.sampler.guide_steps > 0 else None
+        # the guides work on normalized predictions: one set per generator (its own motion statistics)
+        self._guides = {id(g): self._make_guides(g) for g in policy.generators}
         self._anchors = {a.name: a for a in scene.index.anchors}
         self.generator = torch.Generator().manual_seed(settings.seed)
         self.step = int(round(OUT_FPS / self.cfg.fps))
@@ -227,6 +230,16 @@ class RolloutEngine:
         #: them, pauses, or raises :class:`Cancelled` there); None: nothing
         self.window_hook = None
         self._current: StageResult | None = None
+
+    def _make_guides(self, g: MotionGenerator) -> Guides:
+        s, h, bounds = self.settings, self.cfg.history, self.scene.index.bounds
+        mean, std = g.mean.numpy(), g.std.numpy()
+        on = g.sampler.guide_steps > 0
+        return Guides(hand=HandGuidance(self.grid, bounds, mean, std) if s.guidance and on else None,
+                      reach=ReachGuidance(mean, std, history=h) if s.reach_guidance and on else None,
+                      seat=SeatGuidance(mean, std, history=h) if s.seat_guidance and on else None,
+                      turn=TurnGuidance(mean, std, history=h, fps=self.cfg.fps),
+                      body=BodyGuidance(self.grid, bounds, mean, std, history=h) if s.body_guidance and on else None)
 
     def _after_window(self, state: RolloutState) -> None:
         if self.window_hook is not None:
@@ -281,23 +294,25 @@ class RolloutEngine:
                                  has_hand, pelvis, has_pelvis, stage.need_scene and self.settings.scene_token,
                                  self._facing_input(stage, yaw))
         t1 = time.perf_counter()
+        generator = self.policy.generator_for(stage.kind)
+        guides = self._guides[id(generator)]
         reach = None
-        if self.reach is not None and stage.kind in ("reach", "release") and stage.hand_goal is not None:
-            reach = self.reach.frame(origin, yaw, self._hand_target(stage), stage.hand or "right")
+        if guides.reach is not None and stage.kind in ("reach", "release") and stage.hand_goal is not None:
+            reach = guides.reach.frame(origin, yaw, self._hand_target(stage), stage.hand or "right")
         seat = None
-        if self.seat is not None and stage.motion_type in SEAT_HEIGHTS and stage.pelvis_goal is not None:
+        if guides.seat is not None and stage.motion_type in SEAT_HEIGHTS and stage.pelvis_goal is not None:
             anchor = self._anchors.get(stage.anchor_site or "")
-            seat = self.seat.frame(origin, yaw, stage.pelvis_goal, SEAT_HEIGHTS[stage.motion_type],
-                                   None if anchor is None or not self.settings.seat_facing else anchor.facing,
-                                   "body" if stage.motion_type == "lie_down" else "heading")
+            seat = guides.seat.frame(origin, yaw, stage.pelvis_goal, SEAT_HEIGHTS[stage.motion_type],
+                                     None if anchor is None or not self.settings.seat_facing else anchor.facing,
+                                     "body" if stage.motion_type == "lie_down" else "heading")
         body = None
-        if self.body is not None and stage.need_scene and stage.kind in BODY_GUIDED:
-            body = self.body.frame(origin, yaw)
-        turn = self.turn.frame(origin, yaw, heading_goal) \
+        if guides.body is not None and stage.need_scene and stage.kind in BODY_GUIDED:
+            body = guides.body.frame(origin, yaw)
+        turn = guides.turn.frame(origin, yaw, heading_goal) \
             if heading_goal is not None and self.settings.turn_guidance else None
-        guide = compose(turn, body, self.guidance.frame(origin, yaw) if self.guidance is not None else None, reach, seat)
+        guide = compose(turn, body, guides.hand.frame(origin, yaw) if guides.hand is not None else None, reach, seat)
         canon_hist = sk.to_frame(hist[None], origin[None], np.array([yaw]))
-        window = self.policy.generator.sample(canon_hist, cond, self.generator, guide, stage.kind)[0].astype(np.float64)
+        window = generator.sample(canon_hist, cond, self.generator, guide, stage.kind)[0].astype(np.float64)
         t2 = time.perf_counter()
         p = self.policy.stage_end_probability(window, text, progress)
         t3 = time.perf_counter()
@@ -373,7 +388,8 @@ class RolloutEngine:
         best_dist, best_k = np.inf, 0
         for k in range(max_windows):
             pelvis = state.joints10[-1][sk.PELVIS, :2]
-            steer = s.subgoals if s.subgoals is not None else self.cfg.locomotion_goal == "path"
+            steer = s.subgoals if s.subgoals is not None else \
+                self.policy.generator_for(LOCOMOTION).cfg.locomotion_goal == "path"
             if path is not None and steer and not s.straight_line and k > 0 and off_path(pelvis, path) > REPLAN_M:
                 try:  # re-planned from where the character is (the training windows' steering points are);
                     # only when off the path: re-planning every window flips between ways around an obstacle

@@ -1,14 +1,21 @@
-"""A policy folder as the rollout uses it: the generator and the stage scheduler, loaded together.
+"""A policy folder as the rollout uses it: the generator(s) and the stage scheduler, loaded together.
 
 ``policies/NAME/`` holds ``generator.*`` and ``scheduler.*`` (``hsi_sim.model.checkpoint``). Both
 must share the text encoder and the window length; a folder without a scheduler still rolls out,
-with stages ended by their goals and the length guard only."""
+with stages ended by their goals and the length guard only.
+
+A folder may also route stage kinds to generators of their own (``policy.json``:
+``{"stage_generators": {"locomotion": "stages/locomotion"}}``, each a sub-folder with
+``generator.*``): the rollout samples a window of that kind from that generator and every other
+window from the folder's own. All must share the window layout (frames, history, fps, joints) and
+the text encoder, since each one's history is the other's output. :func:`route_stage` writes a route."""
 
 from __future__ import annotations
 
 import json
 import os
-from dataclasses import dataclass
+import shutil
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -16,12 +23,16 @@ import torch
 
 from hsi_sim import paths
 from hsi_sim.errors import UserError
-from hsi_sim.model.checkpoint import load_network
+from hsi_sim.model.checkpoint import ROUTES, atomic_write_text, load_network, read_routes
 from hsi_sim.model.generator import MotionGenerator
 from hsi_sim.model.stage_scheduler import StageScheduler
 from hsi_sim.model.text import TextEncoder, text_encoder
+from hsi_sim.vocabulary.stages import STAGES
 
 DEFAULT_POLICY = "default"
+GENERATOR_FILES = ("generator.json", "generator.safetensors")
+#: what the window layout is made of: generators that differ in these cannot hand windows to each other
+LAYOUT = ("frames", "history", "fps", "joints", "text_encoder")
 
 
 @dataclass
@@ -32,6 +43,21 @@ class Policy:
     scheduler_stats: dict | None
     text: TextEncoder
     start_pose: np.ndarray  # (28, 3) canonical standing pose the rollout starts from
+    #: stage kind -> the generator its windows come from (``policy.json``); other kinds: ``generator``
+    stage_generators: dict[str, MotionGenerator] = field(default_factory=dict)
+
+    def generator_for(self, stage_kind: str) -> MotionGenerator:
+        """The generator that samples windows of ``stage_kind``."""
+        return self.stage_generators.get(stage_kind, self.generator)
+
+    @property
+    def generators(self) -> list[MotionGenerator]:
+        """Every distinct generator of the policy, the folder's own first."""
+        out = [self.generator]
+        for g in self.stage_generators.values():
+            if all(g is not o for o in out):
+                out.append(g)
+        return out
 
     @property
     def threshold(self) -> float:
@@ -57,12 +83,63 @@ def resolve_policy(name_or_path: str | os.PathLike | None) -> Path:
     return p
 
 
+def route_stage(folder: str | os.PathLike, stage_kind: str, source: str | os.PathLike | None) -> Path | None:
+    """Route ``stage_kind`` windows of the policy in ``folder`` to the generator of the policy folder
+    ``source`` (its ``generator.*`` copied into ``folder/stages/KIND``), or back to the folder's own
+    generator (``source`` None). Checks the layouts match; writes ``policy.json`` atomically."""
+    folder = resolve_policy(folder)
+    if stage_kind not in STAGES:
+        raise UserError(f"{stage_kind!r} is not a stage kind; choose one of {', '.join(STAGES)}")
+    routes = {k: str(v.relative_to(folder)) for k, v in read_routes(folder).items()}
+    target = folder / "stages" / stage_kind
+    if source is None:
+        routes.pop(stage_kind, None)
+        if target.is_dir():
+            shutil.rmtree(target)
+    else:
+        src = resolve_policy(source)
+        own = json.loads((folder / "generator.json").read_text())["config"]
+        theirs = json.loads((src / "generator.json").read_text())["config"]
+        differ = [k for k in LAYOUT if own.get(k) != theirs.get(k)]
+        if differ:
+            raise UserError(f"the generator in {src} cannot take {stage_kind} windows in {folder}: their "
+                            f"{', '.join(differ)} differ; route a generator trained on the same window layout")
+        tmp = target.with_name(target.name + ".tmp")
+        shutil.rmtree(tmp, ignore_errors=True)
+        tmp.mkdir(parents=True)
+        for name in GENERATOR_FILES:
+            shutil.copyfile(src / name, tmp / name)  # follows links: the folder holds its own copy
+        (tmp / "SOURCE").write_text(f"copied from {src}\n")
+        if target.is_dir():
+            shutil.rmtree(target)
+        tmp.rename(target)
+        routes[stage_kind] = str(target.relative_to(folder))
+    if routes:
+        atomic_write_text(folder / ROUTES, json.dumps({"stage_generators": routes}, indent=1) + "\n")
+    elif (folder / ROUTES).is_file():
+        (folder / ROUTES).unlink()
+    return target if source is not None else None
+
+
 def load_policy(name_or_path: str | os.PathLike | None = None, sampler: str | None = None, steps: int | None = None,
                 guidance: float = 1.0, guide_steps: int = 0, goal_guidance: float | None = None) -> Policy:
     """The policy folder's networks; ``goal_guidance`` None: the generator config's scale."""
     folder = resolve_policy(name_or_path)
-    generator = MotionGenerator.load(folder, sampler=sampler, steps=steps, guidance=guidance, guide_steps=guide_steps,
-                                     goal_guidance=goal_guidance)
+    def load(where: Path) -> MotionGenerator:
+        return MotionGenerator.load(where, sampler=sampler, steps=steps, guidance=guidance, guide_steps=guide_steps,
+                                    goal_guidance=goal_guidance)
+
+    generator = load(folder)
+    stage_generators = {}
+    for kind, sub in read_routes(folder).items():
+        if not (sub / "generator.json").is_file():
+            raise UserError(f"{folder / ROUTES} routes {kind} windows to {sub}, which holds no generator.json; "
+                            "route it again with `hsi-sim policy route`")
+        stage_generators[kind] = load(sub)
+        differ = [k for k in LAYOUT if getattr(stage_generators[kind].cfg, k) != getattr(generator.cfg, k)]
+        if differ:
+            raise UserError(f"the {kind} generator in {sub} and the generator in {folder} differ in "
+                            f"{', '.join(differ)}; route a generator trained on the same window layout")
     scheduler, stats = None, None
     if (folder / "scheduler.json").is_file():
         scheduler, meta = load_network(folder, "scheduler", StageScheduler)
@@ -77,4 +154,4 @@ def load_policy(name_or_path: str | os.PathLike | None = None, sampler: str | No
         raise UserError(f"{pose_file} is missing or damaged ({e}); retrain or copy the policy folder again") from None
     if not np.isfinite(pose).all():
         raise UserError(f"{pose_file} holds NaN or infinite joint positions; retrain or copy the policy folder again")
-    return Policy(folder, generator, scheduler, stats, text_encoder(generator.cfg.text_encoder), pose)
+    return Policy(folder, generator, scheduler, stats, text_encoder(generator.cfg.text_encoder), pose, stage_generators)

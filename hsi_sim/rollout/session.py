@@ -171,7 +171,9 @@ def episode_meta(engine: RolloutEngine, instructions: list[str], seed: int, star
     pol = engine.policy
     return {"scene": engine.scene.name, "instructions": list(instructions), "seed": seed,
             "policy": str(pol.folder), "sampler": type(pol.generator.sampler).__name__,
-            "sampler_steps": len(pol.generator.sampler.timesteps()), "start": [float(v) for v in start],
+            "sampler_steps": len(pol.generator.sampler.timesteps()),
+            "stage_generators": {k: str(g.source) for k, g in pol.stage_generators.items()},
+            "start": [float(v) for v in start],
             "speed_m": engine.settings.speed_m, "plans": [], "interrupted": False}
 
 

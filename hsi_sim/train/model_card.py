@@ -8,7 +8,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from hsi_sim.model.checkpoint import atomic_write_text
+from hsi_sim.model.checkpoint import atomic_write_text, read_routes
 
 LICENCE = (
     "The default corpus is built from third-party motion capture: the Bandai-Namco Research Motion "
@@ -49,6 +49,13 @@ def write_model_card(folder: str | Path) -> Path:
         path = folder / f"{kind}.json"
         if path.is_file():
             lines += _section(kind, json.loads(path.read_text()))
+    for stage_kind, sub in read_routes(folder).items():  # generators of their own for some stage kinds
+        path = sub / "generator.json"
+        if path.is_file():
+            lines += _section(f"generator for {stage_kind} windows (`{sub.relative_to(folder)}`)",
+                              json.loads(path.read_text()))
+            if (sub / "SOURCE").is_file():
+                lines += [(sub / "SOURCE").read_text().strip(), ""]
     notes = folder / "NOTES.md"
     if notes.is_file():  # what the files cannot say (e.g. where the training corpus lives now)
         lines += ["## Notes", "", notes.read_text().strip(), ""]
