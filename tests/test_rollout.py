@@ -388,3 +388,42 @@ def test_stage_routes_refuse_mismatched_layouts_and_outside_folders(tmp_path):
     (own / "policy.json").write_text("{not json")
     with pytest.raises(UserError, match="damaged"):
         load_policy(own)
+
+
+def test_put_down_lets_go_where_the_object_lands_never_inside_the_furniture(scene, tiny_policy):
+    """Release: a cup carried into its table from the side (over the surface, 4-6 cm below its
+    resting height, touching) is not let go there — MuJoCo would get it from inside the table; set
+    down on the table 0.13 m from the place point (farther than ``place_m``) it is let go where it
+    lands, not slid on to the point."""
+    from hsi_sim.rollout.engine import SUNK_M, RolloutState, StageResult
+
+    engine = RolloutEngine(scene, tiny_policy, RolloutSettings(seed=0))
+    tr = engine.objects
+    cup = next(o.name for o in scene.index.dynamic_objects if o.category in ("cup", "mug"))
+    rest = tr.poses[cup].copy()
+
+    def put_on(o, a):
+        return Stage("release", "put_down", "put the cup on the table", target=cup, hand_goal=rest[:3].copy(),
+                     hand="right", support=o.name, anchor="place", anchor_site=a.name)
+    stage = next(put_on(o, a) for o in scene.index.objects.values() if not o.dynamic for a in o.anchors
+                 if a.kind == "place" and abs(rest[2] - a.pos[2]) < 0.05 and engine._over_surface(put_on(o, a), rest[None, :2])[0])
+    side = np.array([0.13, 0.0])  # towards the table's middle: still over its surface
+    assert engine._over_surface(stage, (rest[:2] + side)[None])[0] and np.linalg.norm(side) > engine.settings.place_m
+    body = _pose_at(rest[:2] - (0.4, 0.0))
+    tr.grasp(cup, "right", body, frame=0)
+    sunk = [np.array([0.0, 0.0, z]) for z in np.linspace(-0.04, -0.06, 14)]  # inside the table top, nearest first
+    down = [np.r_[side, z] for z in np.linspace(0.06, -0.01, 8)]  # lifted out, then lowered onto it
+    slide = [np.r_[side * (1 - t), -0.01] for t in np.linspace(0.0, 1.0, 7)[1:]]  # then pushed along it
+    offsets = np.stack(sunk + down + slide)
+    fine = body[None] + offsets[:, None, :]
+    res = StageResult(stage, start=0)
+    state = RolloutState([body, body], [body], [dict(tr.poses)])  # (the body floats by the table: no walk here)
+    engine._objects(state, stage, fine[:14], 1, res)
+    assert res.release_frame is None and tr.held is not None  # touching, but inside the table: held on
+    engine._objects(state, stage, fine[14:], 15, res)
+    assert res.release_frame is not None and res.released_by == "stage"
+    k = res.release_frame - 1  # index into ``offsets``
+    assert 14 <= k < 14 + len(down)  # where it landed, not on the slide
+    assert -SUNK_M <= offsets[k, 2] <= 0.01 and np.linalg.norm(offsets[k, :2] - side) < 1e-9
+    assert res.drop["came_to_rest"] and res.drop["support"].startswith(stage.support)
+    assert res.drop["travelled_m"] < 0.03

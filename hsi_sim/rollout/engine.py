@@ -23,9 +23,11 @@ Stage ends and success:
 - reach: a grasp — the hand's index knuckle at its closest to the grasp point, closer than
   ``grasp_m`` — then p ≥ threshold or one more window; the weld switches on at that frame (a reach
   for furniture, no object: the closest approach closer than ``touch_m``, the hand moving away);
-- release: the held object at its closest to the place point (closer than ``place_m``, and over
-  the place surface, ``OVER_SURFACE_M`` inside its edges) — the
-  weld switches off there and MuJoCo takes the object until it rests; then p ≥ threshold or one
+- release: the held object over the place surface (``OVER_SURFACE_M`` inside its edges), its origin
+  less than ``place_m`` above and at most ``SUNK_M`` below the place point's height (not inside
+  the furniture, as when carried into it from the side), at the first such frame it lands (touches
+  something, not touching the frame before: a hand lets go when the object is set down), else at
+  its closest to the place point, closer than ``place_m`` — the weld switches off there and MuJoCo takes the object until it rests; then p ≥ threshold or one
   more window (either fails when p ≥ threshold comes ``REACH_PATIENCE`` windows in without its
   event; a release that ends without reaching the place lets the object go where it is);
 - scene_interaction / hand_held: p ≥ threshold; sit / lie down, stand / get up succeed by the
@@ -75,6 +77,7 @@ from hsi_sim.vocabulary.stages import FACING_GOALS, LOCOMOTION, STAGES
 from hsi_sim.vocabulary.texts import TEMPLATES
 
 OUT_FPS = 30.0
+SUNK_M = 0.02  # m: a held object is let go at most this far below its resting height at the place point
 FINGER = {"left": sk.INDEX["left_index1"], "right": sk.INDEX["right_index1"]}
 REACH_PATIENCE = 4  # reach / release: windows before p >= threshold without the grasp / place fails the stage
 RULE_WINDOWS = 3  # stage_end "rules": other interactions end after this many windows (4.2 s)
@@ -557,8 +560,16 @@ class RolloutEngine:
                 res.closest_m = float(d[i]) if res.closest_m is None else min(res.closest_m, float(d[i]))
                 over = self._over_surface(stage, held[:, :2])
                 d = np.where(over, d, np.inf)  # let go only above the surface, not off its edge
-                i = int(np.argmin(d))
-                if d[i] < self.settings.place_m and i < len(d) - 1:
+                # set down where it first touches, over the surface at the place point's height (not a
+                # shelf below it); else let go at the closest approach
+                dz = held[:, 2] - stage.hand_goal[2]
+                d = np.where(dz >= -SUNK_M, d, np.inf)  # never from inside the furniture (carried in from the side)
+                level_with = np.flatnonzero(np.isfinite(d) & (dz < self.settings.place_m))
+                before = state.object_poses[-1][name]  # the frame before this window's first
+                touch = next((int(k) for k in level_with if tr.touches(name, held[k])
+                              and not tr.touches(name, held[k - 1] if k > 0 else before)), None)
+                i = touch if touch is not None else int(np.argmin(d))
+                if touch is not None or (d[i] < self.settings.place_m and i < len(d) - 1):
                     tr.poses[name] = held[i]
                     rel = tr.release(first + i)
                     res.release_frame, event = first + i, True

@@ -32,28 +32,38 @@ from hsi_sim.vocabulary.grasp import hand_transform
 LEVEL_M = 0.35  # m: on the last LEVEL_M to the place point a held object turns upright
 
 
-def lift_clear(scene: Scene, name: str, pose: np.ndarray, object_poses: dict[str, np.ndarray],
-               clearance: float = 0.002, rounds: int = 4) -> np.ndarray:
-    """``pose`` (7,) raised along z until the object's geoms penetrate nothing of the scene (the
-    humanoid ignored): each round, the deepest MuJoCo contact depth + ``clearance`` m up."""
+def penetration(scene: Scene, name: str, pose: np.ndarray, object_poses: dict[str, np.ndarray],
+                data: mujoco.MjData | None = None) -> float:
+    """How deep (m, >= 0) the object ``name`` at ``pose`` (7,) is inside the scene's geoms and the
+    other objects at ``object_poses`` (the humanoid ignored): the deepest MuJoCo contact; 0 when it
+    touches nothing. ``data``: a scratch MjData of ``scene.model`` to reuse (one is made otherwise)."""
     model = scene.model
-    data = scene.make_data()
+    data = scene.make_data() if data is None else data
     for other, q in object_poses.items():
-        data.qpos[scene.object_qpos_index([other])[0]] = q
-    adr = scene.object_qpos_index([name])[0]
+        if other != name:
+            data.qpos[scene.object_qpos_index([other])[0]] = q
+    data.qpos[scene.object_qpos_index([name])[0]] = pose
+    mujoco.mj_forward(model, data)
     body = scene.object(name).body_id
     mine = model.body_rootid[model.geom_bodyid] == body
     human = humanoid_geoms(model)
+    pairs = np.asarray(data.contact.geom[: data.ncon]).reshape(-1, 2)
+    dist = np.asarray(data.contact.dist[: data.ncon])
+    hit = (mine[pairs[:, 0]] ^ mine[pairs[:, 1]]) & ~human[pairs[:, 0]] & ~human[pairs[:, 1]] & (dist < 0)
+    return float(-dist[hit].min()) if hit.any() else 0.0
+
+
+def lift_clear(scene: Scene, name: str, pose: np.ndarray, object_poses: dict[str, np.ndarray],
+               clearance: float = 0.002, rounds: int = 4) -> np.ndarray:
+    """``pose`` (7,) raised along z until the object's geoms penetrate nothing of the scene (the
+    humanoid ignored): each round, the deepest contact depth (:func:`penetration`) + ``clearance`` m up."""
+    data = scene.make_data()
     out = np.asarray(pose, np.float64).copy()
     for _ in range(rounds):
-        data.qpos[adr] = out
-        mujoco.mj_forward(model, data)
-        pairs = np.asarray(data.contact.geom[: data.ncon]).reshape(-1, 2)
-        dist = np.asarray(data.contact.dist[: data.ncon])
-        hit = (mine[pairs[:, 0]] ^ mine[pairs[:, 1]]) & ~human[pairs[:, 0]] & ~human[pairs[:, 1]] & (dist < 0)
-        if not hit.any():
+        depth = penetration(scene, name, out, object_poses, data)
+        if depth <= 0.0:
             break
-        out[2] += float(-dist[hit].min()) + clearance
+        out[2] += depth + clearance
     return out
 
 
@@ -95,6 +105,7 @@ class ObjectTracker:
     grasps: list[Held] = field(default_factory=list)
     releases: list[Release] = field(default_factory=list)
     rest: dict[str, np.ndarray] = field(default_factory=dict)  # resting quaternion (wxyz) per object
+    _scratch: mujoco.MjData | None = field(default=None, repr=False)  # for contact queries
 
     @classmethod
     def start(cls, scene: Scene, fps: float) -> "ObjectTracker":
@@ -117,6 +128,12 @@ class ObjectTracker:
         turned = Slerp([0.0, 1.0], Rotation.concatenate([now, up]))([min(weight, 1.0)])[0]
         site = self.scene.grasp_site(name)
         return np.r_[pose[:3] + now.apply(site) - turned.apply(site), turned.as_quat(scalar_first=True)]
+
+    def touches(self, name: str, pose: np.ndarray) -> bool:
+        """Whether ``name`` at ``pose`` (7,) is in contact with (inside) the scene or another object."""
+        if self._scratch is None:
+            self._scratch = self.scene.make_data()
+        return penetration(self.scene, name, pose, self.poses, self._scratch) > 0.0
 
     def grasp_point(self, name: str) -> np.ndarray:
         """World position (3,) of the object's grasp site at its current pose (its origin without one)."""
