@@ -244,6 +244,33 @@ def test_body_guidance_steps_the_body_out_of_furniture(scene):
     np.testing.assert_allclose(same, free, atol=1e-5)
 
 
+def test_lift_guidance_raises_a_body_sunk_into_the_bed():
+    """A body lying on its back along the bed, sunk 8 cm below the lie anchor, is lifted clear of the
+    mattress (every lying frame, by a vertical shift only); standing frames and the history stay."""
+    from hsi_sim.rollout.guidance import LiftGuidance
+
+    bedroom = load_scene("bedroom_01")
+    lie = next(a for a in bedroom.index.anchors if a.kind == "lie")
+    mean, std = np.zeros((28, 3)), np.ones((28, 3))
+    g = LiftGuidance(bedroom.grid(), bedroom.index.bounds, mean, std, history=2)
+    rest = BodyShape.default().rest - BodyShape.default().rest[0]
+    on_back = Rotation.from_euler("z", lie.facing + np.pi) * Rotation.from_euler("y", -np.pi / 2)
+    lying = on_back.apply(rest) + lie.pos - (0.0, 0.0, 0.08)
+    head = lying[sk.INDEX["head"]] - lying[sk.PELVIS]
+    assert abs(np.arctan2(head[1], head[0]) - lie.facing) % (2 * np.pi) < 1e-6 and abs(head[2]) < 0.05  # along the bed
+    assert g.rise(lying[None])[0] > 0.05  # sunk
+    standing = rest + (*bedroom.walkable(0.4).to_xy(np.argwhere(bedroom.walkable(0.4).walkable))[0],
+                       BodyShape.default().rest[0, 2])  # the pelvis at its standing height
+    motion = np.stack([standing] * 6 + [lying] * 10)
+    out = g(torch.tensor(motion.reshape(1, 16, -1), dtype=torch.float32), torch.tensor([1])).numpy().reshape(16, 28, 3)
+    np.testing.assert_allclose(out[:6], motion[:6], atol=1e-5)  # history and standing frames untouched
+    np.testing.assert_allclose(out[..., :2], motion[..., :2], atol=1e-5)  # vertical only
+    np.testing.assert_allclose(out - out[:, :1], motion - motion[:, :1], atol=1e-5)  # each frame moves rigidly
+    assert (out[6:, sk.PELVIS, 2] > motion[6:, sk.PELVIS, 2] + 0.05).all()
+    assert (g.rise(out[6:].astype(np.float64)) <= 0.011).all()  # clear of the mattress (up to the margin)
+    assert g.lifted == 10
+
+
 def test_turn_guidance_pivots_on_the_spot_to_the_goal_heading():
     from hsi_sim.rollout.guidance import TurnGuidance
     mean, std = np.zeros((28, 3)), np.ones((28, 3))

@@ -68,7 +68,8 @@ from hsi_sim.errors import UserError
 from hsi_sim.model.denoiser import single_conditions
 from hsi_sim.model.generator import MotionGenerator
 from hsi_sim.planner.stages import Stage
-from hsi_sim.rollout.guidance import BodyGuidance, HandGuidance, ReachGuidance, SeatGuidance, TurnGuidance, compose
+from hsi_sim.rollout.guidance import (BodyGuidance, HandGuidance, LiftGuidance, ReachGuidance, SeatGuidance,
+                                     TurnGuidance, compose)
 from hsi_sim.rollout.objects import LEVEL_M, ObjectTracker
 from hsi_sim.rollout.policy import Policy
 from hsi_sim.scene import Scene
@@ -126,6 +127,7 @@ class RolloutSettings:
     seat_guidance: bool = True  # pull the sitting / lying body onto its pelvis goal (guidance.SeatGuidance)
     seat_facing: bool = True  # ... and turn it to the anchor's facing (seated) / along its axis (lying)
     body_guidance: bool = True  # shift the standing body out of furniture (guidance.BodyGuidance)
+    lift_guidance: bool = True  # lift the lying body out of the bed it sinks into (guidance.LiftGuidance)
     turn_first: bool = True  # turn on the spot before (and during) a walk whose way lies behind (RolloutEngine._turn)
     turn_guidance: bool = True  # TurnGuidance sets the amount and side of those turns (else the model alone turns)
     scene_token: bool = True  # False: the model's scene token zeroed in every window (guides still see the scene)
@@ -139,7 +141,7 @@ class RolloutSettings:
         """The same settings with every guide off: the model alone (turns on the spot still happen,
         as windows with the turn text, but the model decides how far)."""
         return replace(self, guidance=False, reach_guidance=False, seat_guidance=False, body_guidance=False,
-                       turn_guidance=False)
+                       turn_guidance=False, lift_guidance=False)
 
 
 @dataclass
@@ -201,6 +203,7 @@ class Guides:
     seat: SeatGuidance | None
     turn: TurnGuidance
     body: BodyGuidance | None
+    lift: LiftGuidance | None
 
 
 class RolloutEngine:
@@ -242,7 +245,8 @@ class RolloutEngine:
                       reach=ReachGuidance(mean, std, history=h) if s.reach_guidance and on else None,
                       seat=SeatGuidance(mean, std, history=h) if s.seat_guidance and on else None,
                       turn=TurnGuidance(mean, std, history=h, fps=self.cfg.fps),
-                      body=BodyGuidance(self.grid, bounds, mean, std, history=h) if s.body_guidance and on else None)
+                      body=BodyGuidance(self.grid, bounds, mean, std, history=h) if s.body_guidance and on else None,
+                      lift=LiftGuidance(self.grid, bounds, mean, std, history=h) if s.lift_guidance and on else None)
 
     def _after_window(self, state: RolloutState) -> None:
         if self.window_hook is not None:
@@ -311,9 +315,12 @@ class RolloutEngine:
         body = None
         if guides.body is not None and stage.need_scene and stage.kind in BODY_GUIDED:
             body = guides.body.frame(origin, yaw)
+        lift = guides.lift.frame(origin, yaw) \
+            if guides.lift is not None and stage.need_scene and stage.motion_type == "lie_down" else None
         turn = guides.turn.frame(origin, yaw, heading_goal) \
             if heading_goal is not None and self.settings.turn_guidance else None
-        guide = compose(turn, body, guides.hand.frame(origin, yaw) if guides.hand is not None else None, reach, seat)
+        guide = compose(turn, body, guides.hand.frame(origin, yaw) if guides.hand is not None else None, reach, seat,
+                        lift)
         canon_hist = sk.to_frame(hist[None], origin[None], np.array([yaw]))
         window = generator.sample(canon_hist, cond, self.generator, guide, stage.kind)[0].astype(np.float64)
         t2 = time.perf_counter()

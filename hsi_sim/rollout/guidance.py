@@ -293,6 +293,74 @@ class BodyGuidance(_WindowEdit):
         return self._x0(motion, x0) if changed else x0
 
 
+class LiftGuidance(_WindowEdit):
+    """Lying bodies lifted out of the bed they sink into, in the last denoising steps.
+
+    The body is ``BODY_SPHERES`` as for :class:`BodyGuidance`; a sphere with depth e_i = r_i − d(c_i)
+    > 0 where the scene's surface normal is near vertical (n_z ≥ ``up``: a mattress or a cushion, not
+    a headboard) asks frame k to rise by e_i + ``margin``; frame k rises by w_k · max_i of that (at
+    most ``max_lift`` m, ``rounds`` times from the lifted body), w_k = clip((h_up − h_k) / (h_up −
+    h_down), 0, 1) from the pelvis height h_k as in :class:`SeatGuidance` (nothing while standing),
+    smoothed over the window (Gaussian, σ = ``sigma`` frames, each kept at least as large as its
+    own). A vertical shift of the whole frame: the pose and its bone lengths are the model's."""
+
+    def __init__(self, grid: OccupancyGrid, bounds: np.ndarray, mean: np.ndarray, std: np.ndarray,
+                 history: int = 2, margin: float = 0.01, up: float = 0.7, max_lift: float = 0.15,
+                 rounds: int = 3, sigma: float = 1.5, h_up: float = 0.85, h_down: float = 0.65) -> None:
+        super().__init__(mean, std)
+        self.grid, self.bounds = grid, np.asarray(bounds, np.float64)
+        self.history, self.margin, self.up, self.max_lift = int(history), float(margin), float(up), float(max_lift)
+        self.rounds, self.sigma, self.h_up, self.h_down = int(rounds), float(sigma), float(h_up), float(h_down)
+        a, b, r = (np.array(v) for v in zip(*BODY_SPHERES))
+        self._a, self._b, self._r = a.astype(int), b.astype(int), r.astype(np.float64)
+        self.origin, self.yaw = np.zeros(3), 0.0
+        self.lifted = 0  # frames lifted so far (a count for the episode record)
+
+    def frame(self, origin: np.ndarray, yaw: float) -> "LiftGuidance":
+        self.origin, self.yaw = np.asarray(origin, np.float64), float(yaw)
+        return self
+
+    def rise(self, joints: np.ndarray) -> np.ndarray:
+        """How far (F,) m world frames ``joints`` (F, 28, 3) must rise to clear what they lie on."""
+        centres = 0.5 * (joints[:, self._a] + joints[:, self._b])  # (F, S, 3)
+        e = np.maximum(self._r - scene_sdf(self.grid, self.bounds, centres), 0.0)
+        if not e.any():
+            return np.zeros(len(joints))
+        hit = e > 0
+        nz = np.zeros(e.shape)
+        nz[hit] = sdf_and_normal(self.grid, self.bounds, centres[hit])[1][:, 2]
+        need = np.where(hit & (nz >= self.up), e + self.margin, 0.0)
+        return np.minimum(need.max(axis=1), self.max_lift)
+
+    def __call__(self, x0: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
+        b, w, _ = x0.shape
+        motion = self._motion(x0)
+        origin, yaw = np.broadcast_to(self.origin, (1, 3)), np.full(1, self.yaw)
+        changed = False
+        for i in range(b):
+            new = motion[i, self.history:]
+            weight = np.clip((self.h_up - new[:, sk.PELVIS, 2]) / (self.h_up - self.h_down), 0.0, 1.0)
+            if not weight.any():
+                continue
+            world = sk.from_frame(new[None], origin, yaw)[0]
+            raw = np.zeros(len(world))
+            for _ in range(self.rounds):
+                more = self.rise(world + np.c_[np.zeros((len(raw), 2)), weight * raw][:, None, :]) * (weight > 0)
+                if not more.any():
+                    break
+                raw = np.minimum(raw + more, self.max_lift)
+            if not raw.any():
+                continue
+            k = np.arange(len(raw))
+            kernel = np.exp(-0.5 * ((k[:, None] - k[None, :]) / self.sigma) ** 2)
+            smooth = np.maximum(kernel @ raw / kernel.sum(axis=1), raw) * weight
+            new[:, :, 2] += smooth[:, None]  # z is z in the canonical frame too
+            motion[i, self.history:] = new
+            self.lifted += int((smooth > 1e-6).sum())
+            changed = True
+        return self._x0(motion, x0) if changed else x0
+
+
 class TurnGuidance(_WindowEdit):
     """Turning on the spot before a walk whose way lies behind, in the last denoising steps.
 
