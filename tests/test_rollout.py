@@ -267,7 +267,7 @@ def test_lift_guidance_raises_a_body_sunk_into_the_bed():
     np.testing.assert_allclose(out[..., :2], motion[..., :2], atol=1e-5)  # vertical only
     np.testing.assert_allclose(out - out[:, :1], motion - motion[:, :1], atol=1e-5)  # each frame moves rigidly
     assert (out[6:, sk.PELVIS, 2] > motion[6:, sk.PELVIS, 2] + 0.05).all()
-    assert (g.rise(out[6:].astype(np.float64)) <= 0.011).all()  # clear of the mattress (up to the margin)
+    assert (g.rise(out[6:].astype(np.float64)) <= 0.006).all()  # its skin clear of the mattress (up to the margin)
     assert g.lifted == 10
 
 

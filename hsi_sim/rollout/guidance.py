@@ -293,26 +293,31 @@ class BodyGuidance(_WindowEdit):
         return self._x0(motion, x0) if changed else x0
 
 
+#: the bodies (skeleton indices) a lying body rests on: pelvis, spine, thighs
+LYING_ON = tuple(sk.INDEX[n] for n in ("pelvis", "spine1", "spine2", "spine3", "left_hip", "right_hip"))
+
+
 class LiftGuidance(_WindowEdit):
     """Lying bodies lifted out of the bed they sink into, in the last denoising steps.
 
-    The body is ``BODY_SPHERES`` as for :class:`BodyGuidance`; a sphere with depth e_i = r_i − d(c_i)
-    > 0 where the scene's surface normal is near vertical (n_z ≥ ``up``: a mattress or a cushion, not
-    a headboard) asks frame k to rise by e_i + ``margin``; frame k rises by w_k · max_i of that (at
-    most ``max_lift`` m, ``rounds`` times from the lifted body), w_k = clip((h_up − h_k) / (h_up −
-    h_down), 0, 1) from the pelvis height h_k as in :class:`SeatGuidance` (nothing while standing),
-    smoothed over the window (Gaussian, σ = ``sigma`` frames, each kept at least as large as its
-    own). A vertical shift of the whole frame: the pose and its bone lengths are the model's."""
+    The trunk's skin: the humanoid's skin points of the pelvis, spine and thighs (``LYING_ON``: what a
+    body lies on; a head sinks into a pillow) fitted to the predicted joints
+    (:func:`hsi_sim.corpus.clearance.skin_points`, the strict lie rule's own points). A point with
+    scene distance d_n < 0 where the surface normal is near vertical (n_z ≥ ``up``: a mattress or a
+    cushion, not a headboard) asks frame k to rise by −d_n + ``margin``; frame k rises by w_k · max_n
+    of that (at most ``max_lift`` m, ``rounds`` times from the lifted body), w_k = clip((h_up − h_k) /
+    (h_up − h_down), 0, 1) from the pelvis height h_k as in :class:`SeatGuidance` (nothing while
+    standing), smoothed over the window (Gaussian, σ = ``sigma`` frames, each kept at least as large
+    as its own). A vertical shift of the whole frame: the pose and its bone lengths are the model's;
+    the trunk comes to rest on the surface, not above it."""
 
     def __init__(self, grid: OccupancyGrid, bounds: np.ndarray, mean: np.ndarray, std: np.ndarray,
-                 history: int = 2, margin: float = 0.01, up: float = 0.7, max_lift: float = 0.15,
-                 rounds: int = 3, sigma: float = 1.5, h_up: float = 0.85, h_down: float = 0.65) -> None:
+                 history: int = 2, margin: float = 0.005, up: float = 0.7, max_lift: float = 0.15,
+                 rounds: int = 4, sigma: float = 1.5, h_up: float = 0.85, h_down: float = 0.65) -> None:
         super().__init__(mean, std)
         self.grid, self.bounds = grid, np.asarray(bounds, np.float64)
         self.history, self.margin, self.up, self.max_lift = int(history), float(margin), float(up), float(max_lift)
         self.rounds, self.sigma, self.h_up, self.h_down = int(rounds), float(sigma), float(h_up), float(h_down)
-        a, b, r = (np.array(v) for v in zip(*BODY_SPHERES))
-        self._a, self._b, self._r = a.astype(int), b.astype(int), r.astype(np.float64)
         self.origin, self.yaw = np.zeros(3), 0.0
         self.lifted = 0  # frames lifted so far (a count for the episode record)
 
@@ -321,15 +326,17 @@ class LiftGuidance(_WindowEdit):
         return self
 
     def rise(self, joints: np.ndarray) -> np.ndarray:
-        """How far (F,) m world frames ``joints`` (F, 28, 3) must rise to clear what they lie on."""
-        centres = 0.5 * (joints[:, self._a] + joints[:, self._b])  # (F, S, 3)
-        e = np.maximum(self._r - scene_sdf(self.grid, self.bounds, centres), 0.0)
-        if not e.any():
+        """How far (F,) m world frames ``joints`` (F, 28, 3) must rise for their skin to clear what they lie on."""
+        from hsi_sim.corpus.clearance import skin_points  # the skin fit (loads the humanoid on first use)
+
+        points, _ = skin_points(joints, LYING_ON)  # (F, n, 3)
+        d = scene_sdf(self.grid, self.bounds, points)
+        hit = d < 0.0
+        if not hit.any():
             return np.zeros(len(joints))
-        hit = e > 0
-        nz = np.zeros(e.shape)
-        nz[hit] = sdf_and_normal(self.grid, self.bounds, centres[hit])[1][:, 2]
-        need = np.where(hit & (nz >= self.up), e + self.margin, 0.0)
+        nz = np.zeros(d.shape)
+        nz[hit] = sdf_and_normal(self.grid, self.bounds, points[hit])[1][:, 2]
+        need = np.where(hit & (nz >= self.up), self.margin - d, 0.0)
         return np.minimum(need.max(axis=1), self.max_lift)
 
     def __call__(self, x0: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
