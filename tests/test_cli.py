@@ -165,7 +165,8 @@ def test_policy_route_and_show(capsys, tmp_path):
     assert_one_line_error(code, err, "'walking' is not a stage kind")
     code, _, err = run_cli(capsys, "policy", "route", str(own), "--stage", "locomotion")
     assert_one_line_error(code, err, "--generator")
-    code, _, err = run_cli(capsys, "policy", "route", str(own), "--stage", "locomotion", "--generator", str(tmp_path / "x"))
+    code, _, err = run_cli(capsys, "policy", "route", str(own), "--stage", "locomotion",
+                           "--generator", str(tmp_path / "x"))
     assert_one_line_error(code, err, "no trained policy")
     assert not (own / "policy.json").exists()
     code, out, _ = run_cli(capsys, "policy", "route", str(own), "--stage", "locomotion", "--generator", "default")

@@ -433,7 +433,8 @@ def test_put_down_lets_go_where_the_object_lands_never_inside_the_furniture(scen
         return Stage("release", "put_down", "put the cup on the table", target=cup, hand_goal=rest[:3].copy(),
                      hand="right", support=o.name, anchor="place", anchor_site=a.name)
     stage = next(put_on(o, a) for o in scene.index.objects.values() if not o.dynamic for a in o.anchors
-                 if a.kind == "place" and abs(rest[2] - a.pos[2]) < 0.05 and engine._over_surface(put_on(o, a), rest[None, :2])[0])
+                 if a.kind == "place" and abs(rest[2] - a.pos[2]) < 0.05
+                 and engine._over_surface(put_on(o, a), rest[None, :2])[0])
     side = np.array([0.13, 0.0])  # towards the table's middle: still over its surface
     assert engine._over_surface(stage, (rest[:2] + side)[None])[0] and np.linalg.norm(side) > engine.settings.place_m
     body = _pose_at(rest[:2] - (0.4, 0.0))
@@ -454,3 +455,20 @@ def test_put_down_lets_go_where_the_object_lands_never_inside_the_furniture(scen
     assert -SUNK_M <= offsets[k, 2] <= 0.01 and np.linalg.norm(offsets[k, :2] - side) < 1e-9
     assert res.drop["came_to_rest"] and res.drop["support"].startswith(stage.support)
     assert res.drop["travelled_m"] < 0.03
+
+
+def test_stand_up_goes_on_past_the_scheduler_until_standing(scene, tiny_policy, monkeypatch):
+    """A stand up the scheduler ends while its strict rule does not hold yet (half risen) goes on, as
+    sits and lies do, until the rule holds; a hand-held action ends when the scheduler says."""
+    monkeypatch.setattr(tiny_policy, "stage_end_probability", lambda w, t, progress: 1.0)  # "ended" every window
+    engine = RolloutEngine(scene, tiny_policy, RolloutSettings(seed=0, max_stage_s=10.0))
+    verdicts = iter([(False, "half risen"), (False, "half risen"), (True, "standing")])
+    real = engine._interaction_success
+    monkeypatch.setattr(engine, "_interaction_success", lambda stage, state, res: next(verdicts)
+                        if stage.motion_type == "stand_up" else real(stage, state, res))
+    nav = scene.walkable(0.25)
+    state = engine.begin(_pose_at(nav.nearest_walkable(np.array([0.0, 0.0]), 3.0)))
+    up = engine.run_stage(state, Stage("scene_interaction", "stand_up", "stand up"))
+    assert up.windows == 3 and up.success and up.reason == "standing"
+    wave = engine.run_stage(state, Stage("hand_held", "wave_right_hand", "wave", need_scene=False))
+    assert wave.windows == 1

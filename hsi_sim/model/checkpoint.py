@@ -168,7 +168,8 @@ def read_routes(folder: str | os.PathLike) -> dict[str, Path]:
     out = {}
     for kind, sub in routes.items():
         if kind not in STAGES:
-            raise UserError(f"{path} routes {kind!r}, which is not a stage kind ({', '.join(STAGES)}); fix or remove it")
+            raise UserError(f"{path} routes {kind!r}, which is not a stage kind ({', '.join(STAGES)}); "
+                            "fix or remove it")
         target = (folder / sub).resolve()
         if not target.is_relative_to(folder.resolve()):
             raise UserError(f"{path} routes {kind} to {sub!r}, outside the policy folder; a policy folder must hold "

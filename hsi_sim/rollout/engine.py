@@ -27,14 +27,14 @@ Stage ends and success:
   less than ``place_m`` above and at most ``SUNK_M`` below the place point's height (not inside
   the furniture, as when carried into it from the side), at the first such frame it lands (touches
   something, not touching the frame before: a hand lets go when the object is set down), else at
-  its closest to the place point, closer than ``place_m`` — the weld switches off there and MuJoCo takes the object until it rests; then p ≥ threshold or one
-  more window (either fails when p ≥ threshold comes ``REACH_PATIENCE`` windows in without its
-  event; a release that ends without reaching the place lets the object go where it is);
+  its closest to the place point, closer than ``place_m`` — the weld switches off there and
+  MuJoCo takes the object until it rests; then p ≥ threshold or one more window (either fails
+  when p ≥ threshold comes ``REACH_PATIENCE`` windows in without its event; a release that ends without reaching the place lets the object go where it is);
 - scene_interaction / hand_held: p ≥ threshold; sit / lie down, stand / get up succeed by the
   strict rules of ``checks.success`` on the generated joints (seated on the seat point, at the
   anchor's height and facing for the last 1 s; lying along the bed's axis; standing upright) —
-  until then sit / lie go on past p ≥ threshold, up to the length guard. The episode's verdict is
-  judged again on the played body when the episode is finished (``rollout.finish``).
+  until then they go on past p ≥ threshold (``GO_ON``), up to the length guard. The episode's
+  verdict is judged again on the played body when the episode is finished (``rollout.finish``).
 A stage that does not end within its length guard (locomotion 10 s + 2 s per path metre, others
 ``max_stage_s``) is stopped and failed, and the rest of the plan is skipped: never a hang.
 
@@ -93,6 +93,7 @@ STALLED_M = 0.05  # m: a locomotion window whose pelvis moved less than this has
 REACHED_M = 0.20  # the paper's "time used" threshold for reaching
 BODY_GUIDED = (LOCOMOTION, "reach", "release")  # stages whose body BodyGuidance keeps out of furniture
 SEAT_HEIGHTS = {"sit_down": 0.6, "lie_down": 0.65}  # pelvis height (m) from which seat guidance holds fully
+GO_ON = ("sit_down", "lie_down", "stand_up", "get_up")  # stages that go on past p >= threshold until their rule holds
 #: RolloutSettings.progress_cap -> motion type -> the largest progress (30 fps frames from the stage's start) the
 #: generator is given. From the shipped generator's training windows (data/corpus/default as ``hsi-sim train``
 #: indexes it, window stride 3), measured by ``.venv/bin/python scripts/corpus_progress.py data/corpus/default
@@ -448,8 +449,9 @@ class RolloutEngine:
                     break
             elif end:
                 res.success, res.reason = self._interaction_success(stage, state, res)
-                if res.success or stage.motion_type not in SEAT_HEIGHTS:
-                    break  # sit / lie down go on (to the length guard) until seated: the scheduler ends them early
+                if res.success or stage.motion_type not in GO_ON:
+                    break  # sit / lie down / stand / get up go on (to the length guard) until their rule holds:
+                    # the scheduler ends them early (seated on the seat's edge, half risen)
         else:
             res.reason = f"length guard: did not end within {limit_s:.0f} s"
         if stage.kind == "release" and self.objects.held is not None and res.release_frame is None:
