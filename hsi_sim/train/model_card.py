@@ -45,11 +45,13 @@ def write_model_card(folder: str | Path) -> Path:
     lines = [f"# Policy `{folder.name}`", "",
              "Trained by `hsi-sim train`; the figures below are read from the checkpoint files "
              "(`*.json`), the training curves are in `*_log.jsonl`.", ""]
+    routes = read_routes(folder)
     for kind in ("generator", "scheduler"):
         path = folder / f"{kind}.json"
         if path.is_file():
-            lines += _section(kind, json.loads(path.read_text()))
-    for stage_kind, sub in read_routes(folder).items():  # generators of their own for some stage kinds
+            title = f"{kind} (the windows of every stage kind not routed below)" if kind == "generator" and routes else kind
+            lines += _section(title, json.loads(path.read_text()))
+    for stage_kind, sub in routes.items():  # generators of their own for some stage kinds
         path = sub / "generator.json"
         if path.is_file():
             lines += _section(f"generator for {stage_kind} windows (`{sub.relative_to(folder)}`)",
