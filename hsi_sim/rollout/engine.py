@@ -29,7 +29,8 @@ Stage ends and success:
   something, not touching the frame before: a hand lets go when the object is set down), else at
   its closest to the place point, closer than ``place_m`` — the weld switches off there and
   MuJoCo takes the object until it rests; then p ≥ threshold or one more window (either fails
-  when p ≥ threshold comes ``REACH_PATIENCE`` windows in without its event; a release that ends without reaching the place lets the object go where it is);
+  when p ≥ threshold comes ``REACH_PATIENCE`` windows in without its event; a release that ends
+  without reaching the place lets the object go where it is);
 - scene_interaction / hand_held: p ≥ threshold; sit / lie down, stand / get up succeed by the
   strict rules of ``checks.success`` on the generated joints (seated on the seat point, at the
   anchor's height and facing for the last 1 s; lying along the bed's axis; standing upright) —
