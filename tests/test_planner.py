@@ -330,3 +330,22 @@ def test_walk_to_a_point_while_carrying_names_the_nearest_furniture():
     (stage,) = plan.stages
     assert stage.motion_type == "carry" and stage.text.startswith("carry the cup to the ")
     np.testing.assert_allclose(stage.pelvis_goal, [1.0, -1.0])
+
+
+def test_lie_down_where_both_sides_of_the_sofa_are_blocked(living, monkeypatch):
+    """A sofa whose spots LIE_SIDE m to either side are not free (as with a coffee table in front of
+    it in the procedural rooms) is still lain on: from the free floor cell LIE_AROUND m from its lie
+    anchor most to one side of it, not refused."""
+    from hsi_sim.planner.planner import LIE_AROUND
+
+    start = standing(1.5, 0.5)
+    usual = living.plan("lie down on the sofa", start).stages
+    lie = next(a for a in living.scene.index.anchors if a.name == usual[-1].anchor_site)
+    monkeypatch.setattr(living.nav, "nearest_walkable", lambda xy, radius: None)  # both sides blocked
+    walk, down = living.plan("lie down on the sofa", start).stages
+    assert down.motion_type == "lie_down" and down.anchor_site == lie.name
+    d = float(np.linalg.norm(walk.pelvis_goal - lie.pos[:2]))
+    assert LIE_AROUND[0] - 0.05 <= d <= LIE_AROUND[1] + 0.05
+    side = np.array([-math.sin(lie.facing), math.cos(lie.facing)])
+    assert abs((walk.pelvis_goal - lie.pos[:2]) @ side) / d >= 0.5  # beside it, not at its head or feet
+    assert bool(living.nav.is_walkable(walk.pelvis_goal[None])[0])

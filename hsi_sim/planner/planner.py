@@ -56,6 +56,7 @@ from hsi_sim.vocabulary.texts import HELD_OUT_EVERY, TEMPLATES
 SEAT_FRONT = 0.6  # m in front of a sit anchor where the walk ends (SequenceBuilder.sit)
 SEAT_AROUND = (0.4, 0.9)  # m from a sit anchor when its front is blocked
 LIE_SIDE = 0.85  # m beside a lie anchor
+LIE_AROUND = (0.45, 1.1)  # m from a lie anchor when both its sides are blocked at LIE_SIDE
 APPROACH = (0.45, 0.75)  # m from a grasp point / place anchor (SequenceBuilder.fetch / put_away)
 TOUCH_APPROACH = (0.45, 0.7)
 NEAR_FURNITURE = (0.3, 0.8)  # m from a footprint when walking to furniture without anchors
@@ -311,9 +312,26 @@ class Planner:
         return self._map_xy[idx[np.lexsort((near, -ahead))[0]]].copy()
 
     def _bed_spots(self, a: Anchor, w: _World) -> list[np.ndarray]:
+        """LIE_SIDE m to either side of a lie anchor (the corpus's spots); where neither is free (a sofa
+        with a coffee table in front of it), the planning-map cell LIE_AROUND m from the anchor most to
+        one side of it (largest |cosine| to the side, in 0.1 steps; then nearest the character)."""
         side = np.array([-math.sin(a.facing), math.cos(a.facing)])
         spots = [self._snap(self.nav.nearest_walkable(a.pos[:2] + s * LIE_SIDE * side, 0.4), w) for s in (1.0, -1.0)]
-        return [s for s in spots if s is not None]
+        spots = [s for s in spots if s is not None]
+        if spots:
+            return spots
+        rel = self._map_xy - a.pos[:2]
+        d = np.linalg.norm(rel, axis=1)
+        ok = (d >= LIE_AROUND[0]) & (d <= LIE_AROUND[1])
+        comp = self._component(w.state.pelvis_xy)
+        if comp:
+            ok &= self._map_label == comp
+        if not ok.any():
+            return []
+        idx = np.flatnonzero(ok)
+        across = np.round(np.abs(rel[idx] @ side) / d[idx], 1)
+        near = np.linalg.norm(self._map_xy[idx] - w.state.pelvis_xy, axis=1)
+        return [self._map_xy[idx[np.lexsort((near, -across))[0]]].copy()]
 
     def _nearest(self, items, w: _World):
         return min(items, key=lambda it: float(np.linalg.norm(it[1] - w.state.pelvis_xy)))
