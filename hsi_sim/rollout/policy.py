@@ -125,6 +125,7 @@ def load_policy(name_or_path: str | os.PathLike | None = None, sampler: str | No
                 guidance: float = 1.0, guide_steps: int = 0, goal_guidance: float | None = None) -> Policy:
     """The policy folder's networks; ``goal_guidance`` None: the generator config's scale."""
     folder = resolve_policy(name_or_path)
+
     def load(where: Path) -> MotionGenerator:
         return MotionGenerator.load(where, sampler=sampler, steps=steps, guidance=guidance, guide_steps=guide_steps,
                                     goal_guidance=goal_guidance)
