@@ -390,6 +390,9 @@ def test_stage_routes_sample_each_kind_from_its_generator(scene, tmp_path, monke
     engine.run_stage(state, Stage("hand_held", "wave_right_hand", "wave", need_scene=False))
     assert {n for n, kind in calls if kind == "locomotion"} == {"walker"}
     assert [n for n, kind in calls if kind == "hand_held"] == ["own", "own"]
+    from hsi_sim.rollout.session import episode_meta
+    record = episode_meta(engine, ["walk to the door"], 0, (0.0, 0.0, 0.0))
+    assert record["stage_generators"] == {"locomotion": str(own / "stages" / "locomotion")}  # the record names it
 
     assert route_stage(own, "locomotion", None) is None
     assert not (own / "policy.json").exists() and not (own / "stages" / "locomotion").exists()

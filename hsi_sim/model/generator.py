@@ -55,12 +55,13 @@ class MotionGenerator:
         return float(self.goal_guidance_stages.get(stage_kind, self.goal_guidance))
 
     source: str = "this generator"  # what to name when its output is unusable
+    folder: str | None = None  # the folder it was loaded from (None: made in memory)
 
     @classmethod
     def load(cls, folder: str | os.PathLike, **kwargs) -> "MotionGenerator":
         network, meta = load_network(folder, "generator", MotionDenoiser)
         gen = cls(network, meta["stats"], **kwargs)
-        gen.source = f"the generator in {folder}"
+        gen.source, gen.folder = f"the generator in {folder}", str(folder)
         return gen
 
     def normalize(self, motion: torch.Tensor) -> torch.Tensor:

@@ -172,7 +172,7 @@ def episode_meta(engine: RolloutEngine, instructions: list[str], seed: int, star
     return {"scene": engine.scene.name, "instructions": list(instructions), "seed": seed,
             "policy": str(pol.folder), "sampler": type(pol.generator.sampler).__name__,
             "sampler_steps": len(pol.generator.sampler.timesteps()),
-            "stage_generators": {k: str(g.source) for k, g in pol.stage_generators.items()},
+            "stage_generators": {k: g.folder for k, g in pol.stage_generators.items()},
             "start": [float(v) for v in start],
             "speed_m": engine.settings.speed_m, "plans": [], "interrupted": False}
 

@@ -49,7 +49,8 @@ def write_model_card(folder: str | Path) -> Path:
     for kind in ("generator", "scheduler"):
         path = folder / f"{kind}.json"
         if path.is_file():
-            title = f"{kind} (the windows of every stage kind not routed below)" if kind == "generator" and routes else kind
+            routed = kind == "generator" and routes
+            title = f"{kind} (the windows of every stage kind not routed below)" if routed else kind
             lines += _section(title, json.loads(path.read_text()))
     for stage_kind, sub in routes.items():  # generators of their own for some stage kinds
         path = sub / "generator.json"
