@@ -475,3 +475,24 @@ def test_stand_up_goes_on_past_the_scheduler_until_standing(scene, tiny_policy, 
     assert up.windows == 3 and up.success and up.reason == "standing"
     wave = engine.run_stage(state, Stage("hand_held", "wave_right_hand", "wave", need_scene=False))
     assert wave.windows == 1
+
+
+def test_a_planner_reused_across_episodes_plans_from_where_the_objects_are(scene, tiny_policy, monkeypatch):
+    """The eval's workers keep one planner per scene: an episode's first instruction is planned from
+    the objects where the simulation has them, not where the last episode's plan put them down."""
+    from hsi_sim.planner.planner import Planner
+    from hsi_sim.planner.stages import CharacterState
+    from hsi_sim.rollout.session import Instruction, run_instruction
+
+    planner = Planner(scene)
+    nav = scene.walkable(0.25)
+    here = nav.nearest_walkable(np.array([1.5, 0.5]), 3.0)
+    char = CharacterState(here, 0.0)
+    planner.plan("pick up the cup and put it on the bookshelf", char)  # the last episode: the cup "moved"
+    engine = RolloutEngine(scene, tiny_policy, RolloutSettings(seed=0))
+    monkeypatch.setattr(engine, "run", lambda state, stages, progress=None: None)  # the plan is what is tested
+    plans = []
+    run_instruction(engine, planner, engine.begin(_pose_at(here)), char, Instruction("pick up the cup"), plans)
+    reach = next(s for s in plans[0]["stages"] if s["kind"] == "reach")
+    cup = engine.objects.grasp_point("cup_0")
+    assert np.linalg.norm(np.asarray(reach["hand_goal"]) - cup) < 0.05  # the cup on its table, not the shelf

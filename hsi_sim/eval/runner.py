@@ -142,7 +142,8 @@ def reaching(ctx: Context, trial: dict, row: str, track: Path | None = None) -> 
     target = np.asarray(trial["target"])
     x, y, h = trial["start"]
     try:
-        plan = planner.plan(trial["text"], CharacterState(np.array([x, y]), math.radians(h)), goal=target)
+        plan = planner.plan(trial["text"], CharacterState(np.array([x, y]), math.radians(h)), goal=target,
+                            object_poses=engine.objects.poses)
     except UserError as e:
         return {"error": f"planner: {e}", "success": False, "key_frame": 0, "badness": 1e6}
     for stage in plan.stages:  # one by one: the reach runs from wherever a walk that missed its spot ended

@@ -303,8 +303,7 @@ class LiveSession(Playhead):
     def _run(self, ins: Instruction) -> None:
         before = len(self.state.stages)
         try:
-            plan = self.planner.plan(ins.text, self.char, ins.goal,
-                                     object_poses=self.engine.objects.poses if self.state.stages else None)
+            plan = self.planner.plan(ins.text, self.char, ins.goal, object_poses=self.engine.objects.poses)
         except UserError as e:
             self._event("refused", ins, str(e))
             return

@@ -129,7 +129,9 @@ def run_instruction(engine: RolloutEngine, planner, state, char: CharacterState,
     ``state``, appending the plan's JSON to ``plans``. Returns (the character's state after it, whether
     every stage ran and passed by the rollout's own verdict). A planner refusal raises its UserError."""
     if plan is None:
-        plan = planner.plan(ins.text, char, ins.goal, object_poses=engine.objects.poses if state.stages else None)
+        # the objects where the simulation has them: a planner reused across episodes (the eval's workers)
+        # would otherwise plan the next episode's first instruction with the last one's put-downs
+        plan = planner.plan(ins.text, char, ins.goal, object_poses=engine.objects.poses)
     plans.append(plan.as_json())
     before = len(state.stages)
     engine.run(state, plan.stages, progress=on_stage)
