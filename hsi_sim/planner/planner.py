@@ -298,18 +298,26 @@ class Planner:
         spot = self._snap(front if self.nav.is_walkable(front) else self.nav.nearest_walkable(front, 0.4), w)
         if spot is not None:
             return spot
-        rel = self._map_xy - a.pos[:2]
+        return self._ring_cell(a.pos[:2], SEAT_AROUND, _unit(a.facing), w)
+
+    def _ring_cell(self, centre: np.ndarray, ring: tuple[float, float], direction: np.ndarray, w: _World,
+                   either_way: bool = False) -> np.ndarray | None:
+        """The planning-map cell ``ring`` (min, max) m from ``centre``, in the character's part of the
+        floor, most along ``direction`` (its cosine, or with ``either_way`` its |cosine|, in 0.1 steps;
+        then nearest the character); None when the ring has no free cell."""
+        rel = self._map_xy - centre
         d = np.linalg.norm(rel, axis=1)
-        ok = (d >= SEAT_AROUND[0]) & (d <= SEAT_AROUND[1])
+        ok = (d >= ring[0]) & (d <= ring[1])
         comp = self._component(w.state.pelvis_xy)
         if comp:
             ok &= self._map_label == comp
         if not ok.any():
             return None
         idx = np.flatnonzero(ok)
-        ahead = np.round((rel[idx] @ _unit(a.facing)) / d[idx], 1)
+        cos = (rel[idx] @ direction) / d[idx]
+        along = np.round(np.abs(cos) if either_way else cos, 1)
         near = np.linalg.norm(self._map_xy[idx] - w.state.pelvis_xy, axis=1)
-        return self._map_xy[idx[np.lexsort((near, -ahead))[0]]].copy()
+        return self._map_xy[idx[np.lexsort((near, -along))[0]]].copy()
 
     def _bed_spots(self, a: Anchor, w: _World) -> list[np.ndarray]:
         """LIE_SIDE m to either side of a lie anchor (the corpus's spots); where neither is free (a sofa
@@ -320,18 +328,8 @@ class Planner:
         spots = [s for s in spots if s is not None]
         if spots:
             return spots
-        rel = self._map_xy - a.pos[:2]
-        d = np.linalg.norm(rel, axis=1)
-        ok = (d >= LIE_AROUND[0]) & (d <= LIE_AROUND[1])
-        comp = self._component(w.state.pelvis_xy)
-        if comp:
-            ok &= self._map_label == comp
-        if not ok.any():
-            return []
-        idx = np.flatnonzero(ok)
-        across = np.round(np.abs(rel[idx] @ side) / d[idx], 1)
-        near = np.linalg.norm(self._map_xy[idx] - w.state.pelvis_xy, axis=1)
-        return [self._map_xy[idx[np.lexsort((near, -across))[0]]].copy()]
+        beside = self._ring_cell(a.pos[:2], LIE_AROUND, side, w, either_way=True)
+        return [] if beside is None else [beside]
 
     def _nearest(self, items, w: _World):
         return min(items, key=lambda it: float(np.linalg.norm(it[1] - w.state.pelvis_xy)))

@@ -9,6 +9,8 @@ canonical frame is (``origin``, ``yaw``)."""
 
 from __future__ import annotations
 
+from typing import Self
+
 import numpy as np
 import torch
 from scipy.spatial.transform import Rotation
@@ -46,19 +48,35 @@ class _WindowEdit:
         return torch.as_tensor(((motion - self.mean) / self.std).reshape(like.shape), dtype=like.dtype)
 
 
-class HandGuidance(_WindowEdit):
-    def __init__(self, grid: OccupancyGrid, bounds: np.ndarray, mean: np.ndarray, std: np.ndarray,
-                 margin: float = 0.005, step: float = 0.02) -> None:
+class _SceneEdit(_WindowEdit):
+    """A guide that reads the scene: its occupancy grid and bounds, and the canonical frame (origin,
+    yaw) of the window about to be sampled, set by :meth:`frame`."""
+
+    def __init__(self, grid: OccupancyGrid, bounds: np.ndarray, mean: np.ndarray, std: np.ndarray) -> None:
         super().__init__(mean, std)
         self.grid, self.bounds = grid, np.asarray(bounds, np.float64)
-        self.margin, self.h = float(margin), float(step)
         self.origin, self.yaw = np.zeros(3), 0.0
-        self.moved = 0  # hand joints moved so far (a count for the episode record)
 
-    def frame(self, origin: np.ndarray, yaw: float) -> "HandGuidance":
+    def frame(self, origin: np.ndarray, yaw: float) -> Self:
         """Set the canonical frame of the window about to be sampled."""
         self.origin, self.yaw = np.asarray(origin, np.float64), float(yaw)
         return self
+
+
+def smooth_keeping_peaks(raw: np.ndarray, sigma: float) -> tuple[np.ndarray, np.ndarray]:
+    """(Gaussian-smoothed ``raw`` over its first axis (σ = ``sigma`` frames), the kernel's frame
+    indices): per-frame values (F,) or vectors (F, c) eased in and out over the window."""
+    k = np.arange(len(raw))
+    kernel = np.exp(-0.5 * ((k[:, None] - k[None, :]) / sigma) ** 2)
+    return (kernel / kernel.sum(axis=1, keepdims=True)) @ raw, k
+
+
+class HandGuidance(_SceneEdit):
+    def __init__(self, grid: OccupancyGrid, bounds: np.ndarray, mean: np.ndarray, std: np.ndarray,
+                 margin: float = 0.005, step: float = 0.02) -> None:
+        super().__init__(grid, bounds, mean, std)
+        self.margin, self.h = float(margin), float(step)
+        self.moved = 0  # hand joints moved so far (a count for the episode record)
 
     def sdf_and_normal(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """d (n,) and unit outward normals (n, 3) at world points (n, 3)."""
@@ -216,7 +234,7 @@ BODY_SPHERES: tuple[tuple[int, int, float], ...] = tuple(
         ("left_elbow", "left_wrist", 0.04), ("right_elbow", "right_wrist", 0.04)))
 
 
-class BodyGuidance(_WindowEdit):
+class BodyGuidance(_SceneEdit):
     """Whole-body scene-penetration guidance for standing stages, in the last denoising steps.
 
     The body is a set of spheres (``BODY_SPHERES``: centre c_i from the predicted joints, radius
@@ -231,18 +249,12 @@ class BodyGuidance(_WindowEdit):
     def __init__(self, grid: OccupancyGrid, bounds: np.ndarray, mean: np.ndarray, std: np.ndarray,
                  history: int = 2, margin: float = 0.01, sigma: float = 1.5, ramp: int = 3,
                  rounds: int = 4, max_step: float = 0.15) -> None:
-        super().__init__(mean, std)
+        super().__init__(grid, bounds, mean, std)
         self.rounds, self.max_step = int(rounds), float(max_step)
-        self.grid, self.bounds = grid, np.asarray(bounds, np.float64)
         self.history, self.margin, self.sigma, self.ramp = int(history), float(margin), float(sigma), int(ramp)
         a, b, r = (np.array(v) for v in zip(*BODY_SPHERES))
         self._a, self._b, self._r = a.astype(int), b.astype(int), r.astype(np.float64)
-        self.origin, self.yaw = np.zeros(3), 0.0
         self.shifted = 0  # frames shifted so far (a count for the episode record)
-
-    def frame(self, origin: np.ndarray, yaw: float) -> "BodyGuidance":
-        self.origin, self.yaw = np.asarray(origin, np.float64), float(yaw)
-        return self
 
     def shifts(self, joints: np.ndarray) -> np.ndarray:
         """World horizontal shifts (F, 2) m for world frames ``joints`` (F, 28, 3), before smoothing."""
@@ -280,9 +292,7 @@ class BodyGuidance(_WindowEdit):
                 raw += more
             if not raw.any():
                 continue
-            k = np.arange(len(raw))
-            kernel = np.exp(-0.5 * ((k[:, None] - k[None, :]) / self.sigma) ** 2)
-            smooth = kernel @ raw / kernel.sum(axis=1, keepdims=True)
+            smooth, k = smooth_keeping_peaks(raw, self.sigma)
             big = np.linalg.norm(raw, axis=1) > np.linalg.norm(smooth, axis=1)
             smooth[big] = raw[big]
             smooth *= np.minimum(1.0, (k + 1) / self.ramp)[:, None]
@@ -297,7 +307,7 @@ class BodyGuidance(_WindowEdit):
 LYING_ON = tuple(sk.INDEX[n] for n in ("pelvis", "spine1", "spine2", "spine3", "left_hip", "right_hip"))
 
 
-class LiftGuidance(_WindowEdit):
+class LiftGuidance(_SceneEdit):
     """Lying bodies lifted out of the bed they sink into, in the last denoising steps.
 
     The trunk's skin: the humanoid's skin points of the pelvis, spine and thighs (``LYING_ON``: what a
@@ -314,16 +324,10 @@ class LiftGuidance(_WindowEdit):
     def __init__(self, grid: OccupancyGrid, bounds: np.ndarray, mean: np.ndarray, std: np.ndarray,
                  history: int = 2, margin: float = 0.005, up: float = 0.7, max_lift: float = 0.15,
                  rounds: int = 4, sigma: float = 1.5, h_up: float = 0.85, h_down: float = 0.65) -> None:
-        super().__init__(mean, std)
-        self.grid, self.bounds = grid, np.asarray(bounds, np.float64)
+        super().__init__(grid, bounds, mean, std)
         self.history, self.margin, self.up, self.max_lift = int(history), float(margin), float(up), float(max_lift)
         self.rounds, self.sigma, self.h_up, self.h_down = int(rounds), float(sigma), float(h_up), float(h_down)
-        self.origin, self.yaw = np.zeros(3), 0.0
         self.lifted = 0  # frames lifted so far (a count for the episode record)
-
-    def frame(self, origin: np.ndarray, yaw: float) -> "LiftGuidance":
-        self.origin, self.yaw = np.asarray(origin, np.float64), float(yaw)
-        return self
 
     def rise(self, joints: np.ndarray) -> np.ndarray:
         """How far (F,) m world frames ``joints`` (F, 28, 3) must rise for their skin to clear what they lie on."""
@@ -358,9 +362,7 @@ class LiftGuidance(_WindowEdit):
                 raw = np.minimum(raw + more, self.max_lift)
             if not raw.any():
                 continue
-            k = np.arange(len(raw))
-            kernel = np.exp(-0.5 * ((k[:, None] - k[None, :]) / self.sigma) ** 2)
-            smooth = np.maximum(kernel @ raw / kernel.sum(axis=1), raw) * weight
+            smooth = np.maximum(smooth_keeping_peaks(raw, self.sigma)[0], raw) * weight
             new[:, :, 2] += smooth[:, None]  # z is z in the canonical frame too
             motion[i, self.history:] = new
             self.lifted += int((smooth > 1e-6).sum())
