@@ -576,8 +576,13 @@ class RolloutEngine:
                 d = np.where(dz >= -SUNK_M, d, np.inf)  # never from inside the furniture (carried in from the side)
                 level_with = np.flatnonzero(np.isfinite(d) & (dz < self.settings.place_m))
                 before = state.object_poses[-1][name]  # the frame before this window's first
-                touch = next((int(k) for k in level_with if tr.touches(name, held[k])
-                              and not tr.touches(name, held[k - 1] if k > 0 else before)), None)
+                seen: dict[int, bool] = {}  # one contact query per frame (k = -1: that frame before)
+
+                def touching(k: int) -> bool:
+                    if k not in seen:
+                        seen[k] = tr.touches(name, held[k] if k >= 0 else before)
+                    return seen[k]
+                touch = next((int(k) for k in level_with if touching(int(k)) and not touching(int(k) - 1)), None)
                 i = touch if touch is not None else int(np.argmin(d))
                 if touch is not None or (d[i] < self.settings.place_m and i < len(d) - 1):
                     tr.poses[name] = held[i]
