@@ -122,3 +122,83 @@ def canonicalize(window: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray
 def uncanonicalize(canonical: np.ndarray, origin: np.ndarray, yaw: np.ndarray) -> np.ndarray:
     """Map canonical windows (..., T, 28, 3) back to the world given the ``origin`` and ``heading``."""
     return from_frame(canonical, origin, yaw)
+
+
+#: the bones: (child, parent) joint pairs, children in PARENTS order (a parent before its children)
+BONES: tuple[tuple[int, int], ...] = tuple((j, p) for j, p in enumerate(PARENTS) if p >= 0)
+#: how freely :func:`fit_bone_lengths` moves each joint (inverse mass): the pelvis, the feet and the
+#: hands (wrist and knuckles) move least, so contacts stay where they were; elbows, knees, spine move most
+FIT_MOBILITY: tuple[float, ...] = tuple(
+    0.1 if n in ("pelvis", "left_ankle", "right_ankle", "left_foot", "right_foot", "left_wrist", "right_wrist",
+                 "left_index1", "left_ring1", "right_index1", "right_ring1") else 1.0 for n in NAMES)
+
+
+def bone_lengths(joints: np.ndarray) -> np.ndarray:
+    """Length (m) of each bone of BONES in poses (..., 28, 3): (..., 27)."""
+    j = np.asarray(joints, dtype=np.float64)
+    kids, parents = np.array(BONES).T
+    return np.linalg.norm(j[..., kids, :] - j[..., parents, :], axis=-1)
+
+
+def fit_bone_lengths(joints: np.ndarray, lengths: np.ndarray, iterations: int = 12) -> np.ndarray:
+    """Poses (..., 28, 3) moved to have exactly the bone ``lengths`` (27,) m, moving each joint little.
+
+    ``iterations`` rounds of position-based constraint projection (every bone at once, Jacobi: a bone
+    of length n that should be L moves its two joints along it by (n - L), shared in proportion to
+    FIT_MOBILITY, each joint's shifts averaged over its bones), then one pass from the pelvis outwards
+    that sets each bone to its length along its direction (exact; little is left to move after the
+    rounds). A pose already of these lengths is returned unchanged."""
+    out = np.array(joints, dtype=np.float64)
+    target = np.asarray(lengths, dtype=np.float64)
+    kids, parents = np.array(BONES).T
+    w = np.asarray(FIT_MOBILITY)
+    share_kid = (w[kids] / (w[kids] + w[parents]))[:, None]
+    share_parent = 1.0 - share_kid
+    count = np.bincount(np.concatenate([kids, parents]), minlength=NUM_JOINTS).astype(np.float64)[:, None]
+    for _ in range(iterations):
+        d = out[..., kids, :] - out[..., parents, :]
+        n = np.linalg.norm(d, axis=-1, keepdims=True)
+        corr = (n - target[:, None]) / np.maximum(n, 1e-9) * d
+        shift = np.zeros_like(out)
+        by_joint = np.moveaxis(shift, -2, 0)  # a view: (28, ..., 3)
+        np.add.at(by_joint, kids, np.moveaxis(-share_kid * corr, -2, 0))
+        np.add.at(by_joint, parents, np.moveaxis(share_parent * corr, -2, 0))
+        out += shift / count
+    for (j, p), length in zip(BONES, target):
+        d = out[..., j, :] - out[..., p, :]
+        n = np.linalg.norm(d, axis=-1, keepdims=True)
+        moved = out[..., p, :] + length * d / np.maximum(n, 1e-9)
+        delta = moved - out[..., j, :]
+        for k in _SUBTREE[j]:  # the bone's whole subtree moves with it, so its other bones keep their lengths
+            out[..., k, :] += delta
+    return out
+
+
+def _subtree(j: int) -> tuple[int, ...]:
+    out, todo = [], [j]
+    while todo:
+        k = todo.pop()
+        out.append(k)
+        todo.extend(children(k))
+    return tuple(out)
+
+
+_SUBTREE: dict[int, tuple[int, ...]] = {j: _subtree(j) for j in range(NUM_JOINTS)}
+
+
+def blend_poses(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Poses between ``a`` and ``b`` (..., 28, 3) at weights ``w`` (..., 1, 1) in [0, 1]: the pelvis
+    moves on the straight line, each bone turns from its direction in ``a`` to that in ``b`` (the
+    normalized blend of the two) and its length blends linearly, built outwards from the pelvis. Unlike
+    blending joint positions, a bone that turns keeps its length (a 30° turn would shorten a 0.25 m
+    forearm by 9 mm halfway)."""
+    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+    w = np.asarray(w, np.float64)
+    out = np.broadcast_to((1 - w) * a + w * b, np.broadcast_shapes(a.shape, b.shape, w.shape)).copy()
+    for j, p in BONES:
+        da, db = a[..., j, :] - a[..., p, :], b[..., j, :] - b[..., p, :]
+        la, lb = np.linalg.norm(da, axis=-1, keepdims=True), np.linalg.norm(db, axis=-1, keepdims=True)
+        wj = w[..., 0, :]
+        d = (1 - wj) * da / np.maximum(la, 1e-9) + wj * db / np.maximum(lb, 1e-9)
+        out[..., j, :] = out[..., p, :] + ((1 - wj) * la + wj * lb) * d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-9)
+    return out

@@ -496,3 +496,19 @@ def test_a_planner_reused_across_episodes_plans_from_where_the_objects_are(scene
     reach = next(s for s in plans[0]["stages"] if s["kind"] == "reach")
     cup = engine.objects.grasp_point("cup_0")
     assert np.linalg.norm(np.asarray(reach["hand_goal"]) - cup) < 0.05  # the cup on its table, not the shelf
+
+
+def test_generated_bones_keep_the_policy_skeleton_unless_asked_not_to(scene, tiny_policy):
+    """An untrained generator's joints stretch every bone; the rollout fits each window to the policy's
+    skeleton (skeleton.fit_bone_lengths) and upsamples without shortening turning bones."""
+    nav = scene.walkable(0.25)
+    start = _pose_at(nav.nearest_walkable(np.array([0.0, 0.0]), 3.0))
+    wave = [Stage("hand_held", "wave_right_hand", "wave your right hand", need_scene=False)]
+    lengths = {}
+    for rigid in (True, False):
+        engine = RolloutEngine(scene, tiny_policy, RolloutSettings(seed=0, max_stage_s=2.0, rigid_skeleton=rigid))
+        state = engine.run(engine.begin(start), wave)
+        lengths[rigid] = sk.bone_lengths(np.stack(state.joints))
+    want = sk.bone_lengths(tiny_policy.start_pose)
+    np.testing.assert_allclose(lengths[True], np.broadcast_to(want, lengths[True].shape), atol=1e-9)
+    assert np.abs(lengths[False] - want).max() > 0.05  # the raw network output is far from it

@@ -245,3 +245,29 @@ def test_train_reads_a_lingo_release(tmp_path, monkeypatch):
                  "--out", str(out), "--preset", "tiny", "--steps", "5", "--workers", "1"]) == 0
     info = json.loads((out / "generator.json").read_text())["info"]
     assert info["step"] == 5 and info["train_windows"] > 0
+
+
+def test_train_stages_keep_only_those_windows(corpus_dir, cache):
+    """``TrainConfig.stages``: a generator trained (and validated) on the windows of some stage kinds
+    only, to be routed to them; unknown kinds and corpora without such windows are refused in a line."""
+    from hsi_sim.corpus.format import Corpus
+    from hsi_sim.errors import UserError
+    from hsi_sim.train.window_cache import only_stages
+
+    corpus = Corpus.load(corpus_dir)
+    kinds = [seg.stage for seg in corpus.segments]
+    present = sorted(set(kinds))
+    assert only_stages(cache, kinds, (), corpus_dir) is cache
+    keep = (present[0],)
+    sub = only_stages(cache, kinds, keep, corpus_dir)
+    rows = np.flatnonzero(np.asarray(kinds)[cache["segment"]] == present[0])
+    assert 0 < len(sub["motion"]) == len(rows) < len(cache["motion"])
+    np.testing.assert_array_equal(sub["motion"], cache["motion"][rows])
+    np.testing.assert_array_equal(sub["progress"], cache["progress"][rows])
+    assert sub["embeddings"] is cache["embeddings"] and sub["texts"] is cache["texts"]  # tables stay whole
+    missing = next(k for k in ("release", "reach", "scene_interaction", "hand_held", "locomotion") if k not in present)
+    with pytest.raises(UserError, match="no window of the stage kind"):
+        only_stages(cache, kinds, (missing,), corpus_dir)
+    with pytest.raises(UserError, match="unknown stage kind"):
+        TrainConfig(stages=("sitting",))
+    assert TrainConfig(stages=["reach"]).stages == ("reach",)

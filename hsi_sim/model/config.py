@@ -130,6 +130,13 @@ class TrainConfig:
     bone_loss: float = 0.0  # weight of the bone-length error, cm² (train.tasks)
     max_hours: float = 0.0  # stop (resumably) after this wall time; 0 = no limit
     balance: float = 0.0  # draw windows with weight n_type ** -balance (n_type: windows of its motion type); 0 = uniform
+    stages: tuple[str, ...] = ()  # train (and validate) on windows of these stage kinds only: a generator to route them to
+
+    def __post_init__(self) -> None:
+        unknown = sorted(set(self.stages) - set(STAGES))
+        if unknown:
+            raise UserError(f"train stages names unknown stage kind(s) {', '.join(unknown)}; known: {', '.join(STAGES)}")
+        object.__setattr__(self, "stages", tuple(self.stages))
 
 
 PRESETS: dict[str, dict] = {

@@ -12,8 +12,10 @@ generator samples the window (history kept exactly, hand-penetration guidance in
 denoising steps, the standing body of locomotion / reach / release shifted out of furniture
 (``guidance.BodyGuidance``), and for reach / release the predicted hand pulled onto its target there,
 ``guidance.ReachGuidance``, and for sit / lie down the lowered body onto its pelvis goal,
-``guidance.SeatGuidance``); its 14 new frames are appended and upsampled to the output's 30 fps (linear
-between the 10 fps frames); the stage scheduler gives p(stage ends).
+``guidance.SeatGuidance``); its 14 new frames are fitted to the policy's skeleton (the bone lengths of the
+training data, ``skeleton.fit_bone_lengths``; ``RolloutSettings.rigid_skeleton``), appended and upsampled to
+the output's 30 fps (between the 10 fps frames the pelvis moves linearly and the bones turn,
+``skeleton.blend_poses``); the stage scheduler gives p(stage ends).
 
 Stage ends and success:
 - locomotion: the pelvis within ``arrive_m`` of the goal (the stage's own ``arrive_m`` when it is
@@ -138,6 +140,9 @@ class RolloutSettings:
     # event (or fail after REACH_PATIENCE windows), other interactions after RULE_WINDOWS windows
     threads: int | None = 1  # torch intra-op threads (batch-1 windows: 1 thread 38 ms, 2 threads 72 ms measured)
     progress_cap: str | None = None  # a PROGRESS_CAPS table: sit / lie down's generator progress capped (issue 12)
+    rigid_skeleton: bool = True  # each window's new frames fitted to the policy's skeleton (skeleton.fit_bone_lengths):
+    # the output layer that keeps the bones at the lengths of the training data; not a guide (it reads no scene
+    # and no goal), so the model-alone rows keep it; False: the network's joints as sampled
 
     def without_guides(self) -> "RolloutSettings":
         """The same settings with every guide off: the model alone (turns on the spot still happen,
@@ -238,6 +243,8 @@ class RolloutEngine:
         #: them, pauses, or raises :class:`Cancelled` there); None: nothing
         self.window_hook = None
         self._current: StageResult | None = None
+        #: bone lengths (27,) m of the policy's start pose: the one skeleton of the training data
+        self.bones = sk.bone_lengths(policy.start_pose)
 
     def _make_guides(self, g: MotionGenerator) -> Guides:
         s, h, bounds = self.settings, self.cfg.history, self.scene.index.bounds
@@ -332,6 +339,8 @@ class RolloutEngine:
         state.timings["diffusion_s"] += t2 - t1
         state.timings["scheduler_s"] += t3 - t2
         new = sk.from_frame(window[None], origin[None], np.array([yaw]))[0, self.cfg.history:]
+        if self.settings.rigid_skeleton:
+            new = sk.fit_bone_lengths(new, self.bones)
         return new, p
 
     def _facing_input(self, stage: Stage, yaw: float) -> np.ndarray | None:
@@ -362,12 +371,13 @@ class RolloutEngine:
         return stage.hand_goal + (last[FINGER[tr.held.hand]] - tr.poses[tr.held.name][:3])
 
     def _append(self, state: RolloutState, new10: np.ndarray) -> np.ndarray:
-        """Append 10 fps frames and their 30 fps upsampling; returns the new output frames (K, 28, 3)."""
+        """Append 10 fps frames and their 30 fps upsampling (``skeleton.blend_poses`` between them: bones keep
+        their lengths); returns the new output frames (K, 28, 3)."""
         knots = np.concatenate([state.joints10[-1][None], new10])
         s = np.arange(1, self.step * (len(knots) - 1) + 1) / self.step
         lo = np.minimum(np.floor(s).astype(int), len(knots) - 2)
         w = (s - lo)[:, None, None]
-        fine = (1 - w) * knots[lo] + w * knots[lo + 1]
+        fine = sk.blend_poses(knots[lo], knots[lo + 1], w)
         state.joints10.extend(new10)
         return fine
 

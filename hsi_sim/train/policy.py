@@ -25,7 +25,8 @@ from hsi_sim.model.config import load_config, to_dict
 from hsi_sim.train.loop import RunResult, distributed, train
 from hsi_sim.train.model_card import write_model_card
 from hsi_sim.train.tasks import GeneratorTask, SchedulerTask
-from hsi_sim.train.window_cache import WindowBatches, balanced_weights, open_corpus, window_cache
+from hsi_sim.train.window_cache import (WindowBatches, balanced_weights, only_stages, open_corpus,
+                                         window_cache)
 
 KINDS = ("generator", "scheduler")
 START_POSE = "start_pose.json"
@@ -58,7 +59,7 @@ def train_policy(kind: str, corpus: str | os.PathLike, eval_corpus: str | os.Pat
         if not init_file.is_file():
             raise UserError(f"--init {init}: no {init_file.name} there; give a policy folder with a trained {kind}")
     train_corpus, _ = open_corpus(corpus)  # our corpus or a LINGO release; a clear error otherwise
-    open_corpus(eval_corpus)
+    val_corpus, _ = open_corpus(eval_corpus)
     cfgs = load_config(preset, config_file)
     tcfg = cfgs["train"]
     if steps is not None or max_hours is not None:
@@ -76,6 +77,8 @@ def train_policy(kind: str, corpus: str | os.PathLike, eval_corpus: str | os.Pat
     val_data = window_cache(eval_corpus, tcfg.eval_stride, workers, net_cfg.text_encoder, progress and rank == 0, goal)
     if world > 1 and rank == 0:
         torch.distributed.barrier()
+    train_data = only_stages(train_data, [seg.stage for seg in train_corpus.segments], tcfg.stages, corpus)
+    val_data = only_stages(val_data, [seg.stage for seg in val_corpus.segments], tcfg.stages, eval_corpus)
     if resume and (out / f"{kind}.json").is_file():
         stats = read_meta(out, kind)["stats"]
     elif init is not None:  # the weights expect the statistics they were trained with

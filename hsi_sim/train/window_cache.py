@@ -182,6 +182,22 @@ def _with_labels(data: dict, folder: Path, spec: WindowSpec) -> dict:
     return data
 
 
+#: entries of a window cache that are tables (texts and their embeddings), not one row per window
+_TABLES = ("texts", "text_offsets", "text_ids", "text_swapped", "embeddings")
+
+
+def only_stages(data: dict, stage_kinds: list[str], stages: tuple[str, ...], folder: str | os.PathLike) -> dict:
+    """The windows of cache ``data`` whose segment's stage kind (``stage_kinds``, one per segment
+    of the corpus ``folder``) is one of ``stages``; all of them when ``stages`` is empty."""
+    if not stages:
+        return data
+    keep = np.isin(np.asarray(stage_kinds)[data["segment"]], list(stages))
+    if not keep.any():
+        raise UserError(f"corpus {folder} has no window of the stage kind(s) {', '.join(stages)}; "
+                        f"train on a corpus that has them or drop train.stages")
+    return {k: (v if k in _TABLES else v[keep]) for k, v in data.items()}
+
+
 def balanced_weights(segment: np.ndarray, motion_types: list[str], balance: float) -> np.ndarray | None:
     """Draw probabilities (N,) of windows whose segments are ``segment``: each window weighs
     n_type ** -balance, n_type the windows of its segment's motion type (0: None, uniform; 1: every
