@@ -66,7 +66,6 @@ import torch
 from hsi_sim import skeleton as sk
 from hsi_sim.checks.success import StageJudge
 from hsi_sim.conditions.voxels import LOCOMOTION_LOOKAHEAD, DynamicStamp, LocalVoxelizer, as_channels
-from hsi_sim.corpus.build import TURN_BEFORE_WALK
 from hsi_sim.errors import UserError
 from hsi_sim.model.denoiser import single_conditions
 from hsi_sim.model.generator import MotionGenerator
@@ -77,6 +76,7 @@ from hsi_sim.rollout.objects import LEVEL_M, ObjectTracker
 from hsi_sim.rollout.policy import Policy
 from hsi_sim.scene import Scene
 from hsi_sim.scene.navigation import off_path, steering_point
+from hsi_sim.vocabulary.actions import TURN_BEFORE_WALK
 from hsi_sim.vocabulary.stages import FACING_GOALS, LOCOMOTION, STAGES
 from hsi_sim.vocabulary.texts import TEMPLATES
 
