@@ -1,7 +1,7 @@
 """Can the model alone sit / lie down when the stage starts as the corpus's do? (issue 12, "first find out why")
 
     .venv/bin/python scripts/diagnose_stage_starts.py [--policy default] [--corpus data/corpus/eval]
-        [--kinds sit_down lie_down] [--limit 40] [--guides] [--eval-records out/eval_final]
+        [--kinds sit_down lie_down] [--limit 40] [--guides] [--raw-skeleton] [--eval-records out/eval_final]
         [--out out/diagnose_stage_starts.json]
 
 For every corpus segment of ``--kinds`` (sit down, lie down) the rollout engine starts in the
@@ -68,7 +68,7 @@ def _nearest_anchor(scene, name: str | None, kind: str, xy: np.ndarray):
     return min(anchors, key=lambda a: float(np.linalg.norm(a.pos[:2] - xy))) if anchors else None
 
 
-def corpus_starts(folder: Path, kinds: list[str], limit: int, policy, guides: bool) -> list[dict]:
+def corpus_starts(folder: Path, kinds: list[str], limit: int, policy, guides: bool, rigid: bool = True) -> list[dict]:
     corpus, _ = open_corpus(folder)
     scenes: dict[str, object] = {}
     segs = [s for s in corpus.segments if s.motion_type in kinds and s.key_frame is not None
@@ -84,7 +84,7 @@ def corpus_starts(folder: Path, kinds: list[str], limit: int, policy, guides: bo
         anchor = _nearest_anchor(scene, seg.object, ANCHOR_KIND[seg.motion_type], key[sk.PELVIS, :2])
         if anchor is None:
             continue
-        settings = RolloutSettings(seed=i)
+        settings = RolloutSettings(seed=i, rigid_skeleton=rigid)
         engine = RolloutEngine(scene, policy, settings if guides else settings.without_guides())
         try:
             state = engine.begin(joints[seg.start])
@@ -173,14 +173,16 @@ def main() -> None:
     ap.add_argument("--kinds", nargs="+", default=["sit_down", "lie_down"], choices=sorted(ANCHOR_KIND))
     ap.add_argument("--limit", type=int, default=40, help="segments per kind and corpus, at most")
     ap.add_argument("--guides", action="store_true", help="with the rollout's guides (default: the model alone)")
+    ap.add_argument("--raw-skeleton", action="store_true",
+                    help="the network's joints as sampled (RolloutSettings.rigid_skeleton off)")
     ap.add_argument("--eval-records", type=Path, default=None, help="an hsi-sim eval output folder")
     ap.add_argument("--out", type=Path, default=Path("out/diagnose_stage_starts.json"))
     a = ap.parse_args()
     t0 = time.perf_counter()
     policy = load_policy(a.policy)
-    result: dict = {"policy": a.policy, "guides": a.guides, "corpora": {}}
+    result: dict = {"policy": a.policy, "guides": a.guides, "rigid_skeleton": not a.raw_skeleton, "corpora": {}}
     for c in a.corpus:
-        rows = corpus_starts(Path(c), a.kinds, a.limit, policy, a.guides)
+        rows = corpus_starts(Path(c), a.kinds, a.limit, policy, a.guides, not a.raw_skeleton)
         result["corpora"][c] = {"summary": _summary(rows), "stages": rows}
         print(c, json.dumps(result["corpora"][c]["summary"], indent=1))
     if a.eval_records is not None:

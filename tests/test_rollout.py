@@ -512,3 +512,41 @@ def test_generated_bones_keep_the_policy_skeleton_unless_asked_not_to(scene, tin
     want = sk.bone_lengths(tiny_policy.start_pose)
     np.testing.assert_allclose(lengths[True], np.broadcast_to(want, lengths[True].shape), atol=1e-9)
     assert np.abs(lengths[False] - want).max() > 0.05  # the raw network output is far from it
+
+
+def test_a_reach_is_judged_by_the_hand_that_reaches_the_planned_one_first(scene, tiny_policy):
+    """The generator is not told which hand to use: a pick-up planned for the right hand that the left
+    hand grasps welds the cup to the left hand (and the release stage that follows holds it there); a
+    touch the left hand makes is the left hand's closest approach; the planned hand wins a tie."""
+    from hsi_sim.rollout.engine import FINGER, RolloutState, StageResult
+
+    engine = RolloutEngine(scene, tiny_policy, RolloutSettings(seed=0))
+    tr = engine.objects
+    cup = next(o.name for o in scene.index.dynamic_objects if o.category in ("cup", "mug"))
+    point = tr.grasp_point(cup)
+    body = _pose_at(point[:2] - (0.4, 0.0))
+    # the left knuckle moves onto the grasp point and away again; the right one stays 0.3 m off
+    path = np.concatenate([np.linspace(0.2, 0.0, 8), np.linspace(0.0, 0.1, 6)])
+    fine = np.repeat(body[None], len(path), axis=0)
+    fine[:, FINGER["left"]] = point + path[:, None] * np.array([0.0, 0.0, 1.0])
+    fine[:, FINGER["right"]] = point + np.array([0.0, -0.3, 0.0])
+    pick = Stage("reach", "pick_up", "pick up the cup", target=cup, hand_goal=point.copy(), hand="right")
+    res = StageResult(pick, start=0, hand="right")
+    state = RolloutState([body, body], [body], [dict(tr.poses)])
+    assert engine._objects(state, pick, fine, 1, res)
+    assert res.hand == "left" and tr.held is not None and tr.held.hand == "left" and res.grasp_frame == 1 + 7
+    assert res.as_json()["hand"] == "left" and res.as_json()["planned_hand"] == "right"
+    place = Stage("release", "put_down", "put the cup down", target=cup, hand_goal=point.copy(), hand="right")
+    assert engine._guided_hand(place) == "left"
+    tr.release(frame=20)
+    goal = point + np.array([0.0, 0.0, 0.3])  # a touch: the left hand comes to 1 cm, the right to 0.2 m
+    touch = Stage("reach", "reach", "touch it", hand_goal=goal, hand="right")
+    fine[:, FINGER["left"]] = goal + np.r_[0.0, 0.0, 0.01] + path[:, None] * np.array([1.0, 0.0, 0.0])
+    fine[:, FINGER["right"]] = goal + np.array([0.0, -0.2, 0.0])
+    res = StageResult(touch, start=0, hand="right")
+    assert engine._objects(state, touch, fine, 30, res)
+    assert res.hand == "left" and res.closest_m == pytest.approx(0.01) and res.contact_frame == 30 + 7
+    fine[:, FINGER["right"]] = fine[:, FINGER["left"]]  # both hands as close: the planned one
+    res = StageResult(touch, start=0, hand="right")
+    engine._objects(state, touch, fine, 50, res)
+    assert res.hand == "right"

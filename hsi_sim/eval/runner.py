@@ -149,8 +149,9 @@ def reaching(ctx: Context, trial: dict, row: str, track: Path | None = None) -> 
     for stage in plan.stages:  # one by one: the reach runs from wherever a walk that missed its spot ended
         engine.run(state, [stage])
     reach_stage = next(s for s in plan.stages if s.kind == "reach")
-    hand = reach_stage.hand or trial["hand"]
     ran = [r for r in state.stages if r.stage.kind == "reach"]
+    # the hand that reached (the generator chooses it; the plan's is what the guides pull)
+    hand = (ran[0].hand if ran else None) or reach_stage.hand or trial["hand"]
     qpos, played = _played(scene, state)
     finger = played[:, FINGER[hand]]
     d = np.linalg.norm(finger - target, axis=1)
@@ -163,6 +164,7 @@ def reaching(ctx: Context, trial: dict, row: str, track: Path | None = None) -> 
             "walked": all(r.success for r in walks),
             "time_s": float(within[0] / OUT_FPS) if len(within) else None, "last_frame_error_m": float(d[-1]),
             "closest_m": float(d.min()), "reached_stage": bool(ran), "hand": hand,
+            "planned_hand": reach_stage.hand or trial["hand"],
             "walk_s": float(sum(r.end - r.start for r in walks) / OUT_FPS),
             "engine_success": ran[0].success if ran else False,
             "engine_reason": ran[0].reason if ran else (walks[-1].reason if walks else "nothing ran"),

@@ -172,9 +172,14 @@ class StageResult:
     arrive_m: float | None = None  # locomotion: the user's arrival tolerance (RolloutSettings.arrive_m), the strict rule's
     drop: dict | None = None  # release: the released object's drop test (``DropResult.to_dict``)
     released_by: str | None = None  # release: "stage" (at the place) or "guard" (let go where it was)
+    hand: str | None = None  # the hand the stage used: the planned one, or for a reach the one that reached
+    # (the generator is not told which hand; it reaches with either), for a release the one that holds
+    closest_by_hand: dict = field(default_factory=dict)  # reach: hand -> [closest m, its frame, first frame within
+    # REACHED_M] (a reach without a grasp)
 
     def as_json(self) -> dict:
-        return {**self.stage.as_json(), "start_frame": self.start, "end_frame": self.end, "windows": self.windows,
+        used = {} if self.hand is None else {"hand": self.hand, "planned_hand": self.stage.hand}
+        return {**self.stage.as_json(), **used, "start_frame": self.start, "end_frame": self.end, "windows": self.windows,
                 "success": self.success, "reason": self.reason, "end_probability": round(self.end_probability, 4),
                 "grasp_frame": self.grasp_frame, "release_frame": self.release_frame,
                 "closest_m": None if self.closest_m is None else round(self.closest_m, 4),
@@ -194,6 +199,12 @@ class RolloutState:
     stages: list[StageResult] = field(default_factory=list)
     timings: dict[str, float] = field(default_factory=lambda: {"conditions_s": 0.0, "diffusion_s": 0.0,
                                                                "scheduler_s": 0.0, "objects_s": 0.0})
+
+
+def _hands(planned: str | None) -> tuple[str, str]:
+    """Both hands, the planned one (right when none) first."""
+    first = planned or "right"
+    return first, "left" if first == "right" else "right"
 
 
 def start_pose(pose: np.ndarray, xy: np.ndarray, heading: float) -> np.ndarray:
@@ -314,7 +325,7 @@ class RolloutEngine:
         guides = self._guides[id(generator)]
         reach = None
         if guides.reach is not None and stage.kind in ("reach", "release") and stage.hand_goal is not None:
-            reach = guides.reach.frame(origin, yaw, self._hand_target(stage), stage.hand or "right")
+            reach = guides.reach.frame(origin, yaw, self._hand_target(stage), self._guided_hand(stage))
         seat = None
         if guides.seat is not None and stage.motion_type in SEAT_HEIGHTS and stage.pelvis_goal is not None:
             anchor = self._anchors.get(stage.anchor_site or "")
@@ -359,6 +370,11 @@ class RolloutEngine:
         cap = table.get(stage.motion_type) if stage.kind != LOCOMOTION else None
         return progress if cap is None else min(progress, cap)
 
+    def _guided_hand(self, stage: Stage) -> str:
+        """The hand reach guidance pulls: the one holding the object (a release), else the planned one."""
+        held = self.objects.held
+        return held.hand if held is not None and stage.kind == "release" else stage.hand or "right"
+
     def _hand_target(self, stage: Stage) -> np.ndarray | None:
         """Where the index knuckle should go: the grasp point (reach, before the grasp), or the place
         point shifted by the knuckle's offset from the held object (release); None once done."""
@@ -385,7 +401,9 @@ class RolloutEngine:
     def run_stage(self, state: RolloutState, stage: Stage) -> StageResult:
         s = self.settings
         t_start = time.perf_counter()
-        res = StageResult(stage, start=len(state.joints) - 1)
+        res = StageResult(stage, start=len(state.joints) - 1, hand=stage.hand)
+        if stage.kind == "release" and self.objects.held is not None:
+            res.hand = self.objects.held.hand
         text = self.policy.text.encode([stage.text])[0]
         path, limit_s = None, s.max_stage_s
         if stage.kind == LOCOMOTION:
@@ -540,25 +558,39 @@ class RolloutEngine:
         event = False
         poses = [dict(tr.poses) for _ in fine]
         if stage.kind == "reach" and stage.target not in tr.poses and stage.hand_goal is not None:
-            # a reach without a grasp (touch furniture): the event is the closest approach to the goal
-            d = np.linalg.norm(fine[:, FINGER[stage.hand or "right"]] - stage.hand_goal, axis=1)
-            i = int(np.argmin(d))
-            if res.closest_m is None or d[i] < res.closest_m:
-                res.closest_m, res.contact_frame = float(d[i]), first + i
-            within = np.flatnonzero(d < REACHED_M)
-            if res.reached_frame is None and len(within):
-                res.reached_frame = first + int(within[0])
-            event = res.closest_m < self.settings.touch_m and d[-1] > res.closest_m + 0.01
+            # a reach without a grasp (touch furniture): the event is the closest approach to the goal of
+            # the hand that comes closest (the planned one on a tie)
+            last = {}
+            for hand in _hands(stage.hand):
+                d = np.linalg.norm(fine[:, FINGER[hand]] - stage.hand_goal, axis=1)
+                rec = res.closest_by_hand.setdefault(hand, [np.inf, None, None])
+                i = int(np.argmin(d))
+                if d[i] < rec[0]:
+                    rec[0], rec[1] = float(d[i]), first + i
+                within = np.flatnonzero(d < REACHED_M)
+                if rec[2] is None and len(within):
+                    rec[2] = first + int(within[0])
+                last[hand] = float(d[-1])
+            res.hand = min(res.closest_by_hand, key=lambda h: res.closest_by_hand[h][0])
+            res.closest_m, res.contact_frame, res.reached_frame = res.closest_by_hand[res.hand]
+            event = res.closest_m < self.settings.touch_m and last[res.hand] > res.closest_m + 0.01
             state.object_poses.extend(poses)
             return event
         if stage.kind == "reach" and stage.target in tr.poses and tr.held is None and res.grasp_frame is None:
-            hand = stage.hand or "right"
-            d = np.linalg.norm(fine[:, FINGER[hand]] - tr.grasp_point(stage.target), axis=1)
-            i = int(np.argmin(d))
-            res.closest_m = float(d[i]) if res.closest_m is None else min(res.closest_m, float(d[i]))
-            if d[i] < self.settings.grasp_m and (i < len(d) - 1 or d[i] < ON_TARGET_M):  # closest, or on it
+            # the hand whose knuckle closes on the grasp point (either: the generator chooses), the planned
+            # one first
+            point = tr.grasp_point(stage.target)
+            closes = []
+            for hand in _hands(stage.hand):
+                d = np.linalg.norm(fine[:, FINGER[hand]] - point, axis=1)
+                i = int(np.argmin(d))
+                res.closest_m = float(d[i]) if res.closest_m is None else min(res.closest_m, float(d[i]))
+                if d[i] < self.settings.grasp_m and (i < len(d) - 1 or d[i] < ON_TARGET_M):  # closest, or on it
+                    closes.append((i, hand))
+            if closes:
+                i, hand = min(closes)  # the earlier grasp
                 tr.grasp(stage.target, hand, fine[i], first + i)
-                res.grasp_frame, event = first + i, True
+                res.hand, res.grasp_frame, event = hand, first + i, True
                 held = tr.follow(fine[i:])
                 for j in range(i, len(fine)):
                     poses[j][stage.target] = held[j - i]

@@ -88,7 +88,7 @@ def hand_weights(stages: list, frames: int) -> np.ndarray:
     w = np.ones((frames, sk.NUM_JOINTS))
     grip = {}  # hand -> frame of its grasp
     for r in stages:
-        hand = r.stage.hand or "right"
+        hand = r.hand or r.stage.hand or "right"
         joints = [sk.INDEX[f"{hand}_index1"], sk.INDEX[f"{hand}_ring1"], sk.INDEX[f"{hand}_wrist"]]
         if r.grasp_frame is not None:
             grip[hand] = r.grasp_frame

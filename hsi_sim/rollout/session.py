@@ -139,6 +139,8 @@ def run_instruction(engine: RolloutEngine, planner, state, char: CharacterState,
     if len(done) < len(plan.stages) or not all(r.success for r in done):
         return char, False
     char = plan.final_state
+    if engine.objects.held is not None:  # the hand that grasped it (the generator chose it)
+        char.hand = engine.objects.held.hand
     last = state.joints[-1]
     char.pelvis_xy, char.heading = last[sk.PELVIS, :2].copy(), float(sk.heading(last))
     return char, True
