@@ -539,6 +539,13 @@ def test_a_reach_is_judged_by_the_hand_that_reaches_the_planned_one_first(scene,
     place = Stage("release", "put_down", "put the cup down", target=cup, hand_goal=point.copy(), hand="right")
     assert engine._guided_hand(place) == "left"
     tr.release(frame=20)
+    near = fine.copy()  # a pick-up that never closes (the left knuckle 5 cm off): the left is the reaching hand
+    now = tr.grasp_point(cup)  # where the let-go cup came to rest
+    near[:, FINGER["left"]] = now + (path[:, None] + 0.05) * np.array([0.0, 0.0, 1.0])
+    near[:, FINGER["right"]] = now + np.array([0.0, -0.3, 0.0])
+    res = StageResult(pick, start=0, hand="right")
+    assert not engine._objects(state, pick, near, 21, res) and tr.held is None
+    assert res.hand == "left" and res.closest_m == pytest.approx(0.05, abs=1e-6)
     goal = point + np.array([0.0, 0.0, 0.3])  # a touch: the left hand comes to 1 cm, the right to 0.2 m
     touch = Stage("reach", "reach", "touch it", hand_goal=goal, hand="right")
     fine[:, FINGER["left"]] = goal + np.r_[0.0, 0.0, 0.01] + path[:, None] * np.array([1.0, 0.0, 0.0])

@@ -174,8 +174,8 @@ class StageResult:
     released_by: str | None = None  # release: "stage" (at the place) or "guard" (let go where it was)
     hand: str | None = None  # the hand the stage used: the planned one, or for a reach the one that reached
     # (the generator is not told which hand; it reaches with either), for a release the one that holds
-    closest_by_hand: dict = field(default_factory=dict)  # reach: hand -> [closest m, its frame, first frame within
-    # REACHED_M] (a reach without a grasp)
+    closest_by_hand: dict = field(default_factory=dict)  # reach: hand -> [closest m to the goal (grasp point), its
+    # frame, first frame within REACHED_M (a reach without a grasp)]
 
     def as_json(self) -> dict:
         used = {} if self.hand is None else {"hand": self.hand, "planned_hand": self.stage.hand}
@@ -584,9 +584,13 @@ class RolloutEngine:
             for hand in _hands(stage.hand):
                 d = np.linalg.norm(fine[:, FINGER[hand]] - point, axis=1)
                 i = int(np.argmin(d))
-                res.closest_m = float(d[i]) if res.closest_m is None else min(res.closest_m, float(d[i]))
+                rec = res.closest_by_hand.setdefault(hand, [np.inf, None, None])
+                if d[i] < rec[0]:
+                    rec[0], rec[1] = float(d[i]), first + i
                 if d[i] < self.settings.grasp_m and (i < len(d) - 1 or d[i] < ON_TARGET_M):  # closest, or on it
                     closes.append((i, hand))
+            res.hand = min(res.closest_by_hand, key=lambda h: res.closest_by_hand[h][0])  # so far: the closer
+            res.closest_m = res.closest_by_hand[res.hand][0]
             if closes:
                 i, hand = min(closes)  # the earlier grasp
                 tr.grasp(stage.target, hand, fine[i], first + i)
