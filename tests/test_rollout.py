@@ -517,7 +517,8 @@ def test_generated_bones_keep_the_policy_skeleton_unless_asked_not_to(scene, tin
 def test_a_reach_is_judged_by_the_hand_that_reaches_the_planned_one_first(scene, tiny_policy):
     """The generator is not told which hand to use: a pick-up planned for the right hand that the left
     hand grasps welds the cup to the left hand (and the release stage that follows holds it there); a
-    touch the left hand makes is the left hand's closest approach; the planned hand wins a tie."""
+    pick-up that never closes, and a touch (of the cup too: it grasps nothing), are the hand that came
+    closest; the planned hand wins a tie."""
     from hsi_sim.rollout.engine import FINGER, RolloutState, StageResult
 
     engine = RolloutEngine(scene, tiny_policy, RolloutSettings(seed=0))
@@ -553,6 +554,11 @@ def test_a_reach_is_judged_by_the_hand_that_reaches_the_planned_one_first(scene,
     res = StageResult(touch, start=0, hand="right")
     assert engine._objects(state, touch, fine, 30, res)
     assert res.hand == "left" and res.closest_m == pytest.approx(0.01) and res.contact_frame == 30 + 7
+    on_cup = near.copy()  # touching the cup (a reach, not a pick-up) grasps nothing
+    on_cup[:, FINGER["left"]] = now + path[:, None] * np.array([0.0, 0.0, 1.0])
+    res = StageResult(Stage("reach", "reach", "touch the cup", target=cup, hand_goal=now.copy(), hand="right"), start=0)
+    assert engine._objects(state, res.stage, on_cup, 60, res) and tr.held is None and res.grasp_frame is None
+    assert res.hand == "left" and res.contact_frame == 60 + 7
     fine[:, FINGER["right"]] = fine[:, FINGER["left"]]  # both hands as close: the planned one
     res = StageResult(touch, start=0, hand="right")
     engine._objects(state, touch, fine, 50, res)

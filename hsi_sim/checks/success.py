@@ -200,7 +200,7 @@ class StageJudge:
         finger = FINGER[stage.get("hand") or "right"]
         target = stage.get("target")
         obj = self.scene.index.objects.get(target) if target else None
-        if obj is not None and obj.dynamic:
+        if obj is not None and obj.dynamic and stage.get("motion_type") == "pick_up":  # a touch of it grasps nothing
             g = stage.get("grasp_frame")
             if g is None:
                 return False, f"no grasp ({said or 'the hand never closed on it'})"

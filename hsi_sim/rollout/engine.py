@@ -22,9 +22,11 @@ Stage ends and success:
   tighter: walks to a grasp or place spot), or within the settings' ``arrive_m`` (the strict
   rule's tolerance) when p ≥ threshold or the walk stopped (a window's pelvis moved < ``STALLED_M``,
   or 2 windows came no closer);
-- reach: a grasp — the hand's index knuckle at its closest to the grasp point, closer than
-  ``grasp_m`` — then p ≥ threshold or one more window; the weld switches on at that frame (a reach
-  for furniture, no object: the closest approach closer than ``touch_m``, the hand moving away);
+- reach: a pick-up — either hand's index knuckle at its closest to the grasp point, closer than
+  ``grasp_m`` — then p ≥ threshold or one more window; the weld switches on at that frame (a touch,
+  of furniture or of a movable object: the closest approach closer than ``touch_m``, the hand moving
+  away). The generator is not told which hand to use: the stage's hand is the one that grasped or
+  came closest (the planned one on a tie), the one the strict rules judge; guides pull the planned one;
 - release: the held object over the place surface (``OVER_SURFACE_M`` inside its edges), its origin
   less than ``place_m`` above and at most ``SUNK_M`` below the place point's height (not inside
   the furniture, as when carried into it from the side), at the first such frame it lands (touches
@@ -557,9 +559,10 @@ class RolloutEngine:
         tr = self.objects
         event = False
         poses = [dict(tr.poses) for _ in fine]
-        if stage.kind == "reach" and stage.target not in tr.poses and stage.hand_goal is not None:
-            # a reach without a grasp (touch furniture): the event is the closest approach to the goal of
-            # the hand that comes closest (the planned one on a tie)
+        grasping = stage.kind == "reach" and stage.motion_type == "pick_up" and stage.target in tr.poses
+        if stage.kind == "reach" and not grasping and stage.hand_goal is not None:
+            # a reach without a grasp (a touch, also of a movable object): the event is the closest approach
+            # to the goal of the hand that comes closest (the planned one on a tie)
             last = {}
             for hand in _hands(stage.hand):
                 d = np.linalg.norm(fine[:, FINGER[hand]] - stage.hand_goal, axis=1)
@@ -576,7 +579,7 @@ class RolloutEngine:
             event = res.closest_m < self.settings.touch_m and last[res.hand] > res.closest_m + 0.01
             state.object_poses.extend(poses)
             return event
-        if stage.kind == "reach" and stage.target in tr.poses and tr.held is None and res.grasp_frame is None:
+        if grasping and tr.held is None and res.grasp_frame is None:
             # the hand whose knuckle closes on the grasp point (either: the generator chooses), the planned
             # one first
             point = tr.grasp_point(stage.target)
