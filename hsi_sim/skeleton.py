@@ -140,14 +140,17 @@ def bone_lengths(joints: np.ndarray) -> np.ndarray:
     return np.linalg.norm(j[..., kids, :] - j[..., parents, :], axis=-1)
 
 
-def fit_bone_lengths(joints: np.ndarray, lengths: np.ndarray, iterations: int = 12) -> np.ndarray:
+def fit_bone_lengths(joints: np.ndarray, lengths: np.ndarray, iterations: int = 12,
+                     keep_feet_height: bool = True) -> np.ndarray:
     """Poses (..., 28, 3) moved to have exactly the bone ``lengths`` (27,) m, moving each joint little.
 
     ``iterations`` rounds of position-based constraint projection (every bone at once, Jacobi: a bone
     of length n that should be L moves its two joints along it by (n - L), shared in proportion to
     FIT_MOBILITY, each joint's shifts averaged over its bones), then one pass from the pelvis outwards
     that sets each bone to its length along its direction (exact; little is left to move after the
-    rounds). A pose already of these lengths is returned unchanged."""
+    rounds). With ``keep_feet_height`` each pose is then shifted vertically so that its lowest foot
+    joint (ankles, toes) is as high as before: legs that come out short would otherwise be lengthened
+    into the floor. A pose already of these lengths is returned unchanged."""
     out = np.array(joints, dtype=np.float64)
     target = np.asarray(lengths, dtype=np.float64)
     kids, parents = np.array(BONES).T
@@ -171,6 +174,10 @@ def fit_bone_lengths(joints: np.ndarray, lengths: np.ndarray, iterations: int = 
         delta = moved - out[..., j, :]
         for k in _SUBTREE[j]:  # the bone's whole subtree moves with it, so its other bones keep their lengths
             out[..., k, :] += delta
+    if keep_feet_height:
+        feet = list(FEET)
+        lowest = np.asarray(joints, np.float64)[..., feet, 2].min(axis=-1) - out[..., feet, 2].min(axis=-1)
+        out[..., 2] += lowest[..., None]
     return out
 
 

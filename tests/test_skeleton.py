@@ -63,6 +63,10 @@ def test_fit_bone_lengths_restores_the_skeleton_and_keeps_contacts(fk_motion, rn
     contacts = list(sk.INDEX_FINGERS) + list(sk.ANKLES) + [sk.PELVIS]
     assert moved[:, contacts].mean() < moved[:, [sk.INDEX["left_elbow"], sk.INDEX["right_knee"]]].mean()
     np.testing.assert_allclose(sk.fit_bone_lengths(noisy[7], lengths), fitted[7], atol=1e-9)  # one pose = batched
+    feet = list(sk.FEET)  # the lowest foot joint of each pose keeps its height (stretched legs miss the floor)
+    np.testing.assert_allclose(fitted[:, feet, 2].min(axis=1), noisy[:, feet, 2].min(axis=1), atol=1e-9)
+    free = sk.fit_bone_lengths(noisy, lengths, keep_feet_height=False)
+    assert np.abs(free[:, feet, 2].min(axis=1) - noisy[:, feet, 2].min(axis=1)).max() > 1e-3
 
 
 def test_blend_poses_turns_bones_without_shortening_them(fk_motion):
