@@ -141,7 +141,8 @@ def markdown(results: dict) -> str:
                   "planner's plan of the trial's text with the target as its goal (a walk to a touch spot 0.45–0.7 m "
                   "from it, then the reach; the reach runs from wherever the walk ended; walk arrived = the walk met "
                   "its 0.12 m arrival). Time used counts from the trial's start. "
-                  "error = index knuckle to target where the reach ended (the arm's apex: the knuckle farthest from "
+                  "error = index knuckle of the hand that reached (the one that came closer: the generator is not "
+                  "told which; the guides pull the planned one) to target where the reach ended (the arm's apex: the knuckle farthest from "
                   "the chest while the hand is at rest, found without the target; the corpus's reach stages go on "
                   "to stand back up, so the stage's last frame is after the withdrawal — its error is the column "
                   "before last); time = first within 0.20 m; success = error ≤ 0.06 m.", "",
