@@ -499,19 +499,23 @@ def test_a_planner_reused_across_episodes_plans_from_where_the_objects_are(scene
 
 
 def test_generated_bones_keep_the_policy_skeleton_unless_asked_not_to(scene, tiny_policy):
-    """An untrained generator's joints stretch every bone; the rollout fits each window to the policy's
-    skeleton (skeleton.fit_bone_lengths) and upsamples without shortening turning bones."""
+    """An untrained generator's joints stretch every bone; the rollout's output is each window fitted to
+    the policy's skeleton (skeleton.fit_bone_lengths) and upsampled without shortening turning bones,
+    while the generator's history stays its frames as sampled (the same with the fit off)."""
     nav = scene.walkable(0.25)
     start = _pose_at(nav.nearest_walkable(np.array([0.0, 0.0]), 3.0))
     wave = [Stage("hand_held", "wave_right_hand", "wave your right hand", need_scene=False)]
-    lengths = {}
+    lengths, history = {}, {}
     for rigid in (True, False):
         engine = RolloutEngine(scene, tiny_policy, RolloutSettings(seed=0, max_stage_s=2.0, rigid_skeleton=rigid))
         state = engine.run(engine.begin(start), wave)
         lengths[rigid] = sk.bone_lengths(np.stack(state.joints))
+        history[rigid] = np.stack(state.joints10)
     want = sk.bone_lengths(tiny_policy.start_pose)
     np.testing.assert_allclose(lengths[True], np.broadcast_to(want, lengths[True].shape), atol=1e-9)
     assert np.abs(lengths[False] - want).max() > 0.05  # the raw network output is far from it
+    np.testing.assert_array_equal(history[True], history[False])  # the generator sees its own frames either way
+    np.testing.assert_allclose(np.stack(state.joints)[3::3], history[False][2:], atol=1e-12)  # raw: the knots
 
 
 def test_a_reach_is_judged_by_the_hand_that_reaches_the_planned_one_first(scene, tiny_policy):

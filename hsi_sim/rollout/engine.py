@@ -12,10 +12,11 @@ generator samples the window (history kept exactly, hand-penetration guidance in
 denoising steps, the standing body of locomotion / reach / release shifted out of furniture
 (``guidance.BodyGuidance``), and for reach / release the predicted hand pulled onto its target there,
 ``guidance.ReachGuidance``, and for sit / lie down the lowered body onto its pelvis goal,
-``guidance.SeatGuidance``); its 14 new frames are fitted to the policy's skeleton (the bone lengths of the
-training data, ``skeleton.fit_bone_lengths``; ``RolloutSettings.rigid_skeleton``), appended and upsampled to
-the output's 30 fps (between the 10 fps frames the pelvis moves linearly and the bones turn,
-``skeleton.blend_poses``); the stage scheduler gives p(stage ends).
+``guidance.SeatGuidance``); its 14 new frames are appended as they are (the next window's history) and,
+fitted to the policy's skeleton (the bone lengths of the training data, ``skeleton.fit_bone_lengths``;
+``RolloutSettings.rigid_skeleton``), upsampled to the output's 30 fps (between the 10 fps frames the
+pelvis moves linearly and the bones turn, ``skeleton.blend_poses``): the output the stage rules, the held objects and the played body
+read; the stage scheduler gives p(stage ends).
 
 Stage ends and success:
 - locomotion: the pelvis within ``arrive_m`` of the goal (the stage's own ``arrive_m`` when it is
@@ -142,9 +143,10 @@ class RolloutSettings:
     # event (or fail after REACH_PATIENCE windows), other interactions after RULE_WINDOWS windows
     threads: int | None = 1  # torch intra-op threads (batch-1 windows: 1 thread 38 ms, 2 threads 72 ms measured)
     progress_cap: str | None = None  # a PROGRESS_CAPS table: sit / lie down's generator progress capped (issue 12)
-    rigid_skeleton: bool = True  # each window's new frames fitted to the policy's skeleton (skeleton.fit_bone_lengths):
-    # the output layer that keeps the bones at the lengths of the training data; not a guide (it reads no scene
-    # and no goal), so the model-alone rows keep it; False: the network's joints as sampled
+    rigid_skeleton: bool = True  # the output's frames fitted to the policy's skeleton (skeleton.fit_bone_lengths):
+    # the output layer that keeps the bones at the lengths of the training data, while the generator's history
+    # stays its own frames as sampled; not a guide (it reads no scene and no goal), so the model-alone rows keep
+    # it; False: the network's joints as sampled
 
     def without_guides(self) -> "RolloutSettings":
         """The same settings with every guide off: the model alone (turns on the spot still happen,
@@ -352,8 +354,6 @@ class RolloutEngine:
         state.timings["diffusion_s"] += t2 - t1
         state.timings["scheduler_s"] += t3 - t2
         new = sk.from_frame(window[None], origin[None], np.array([yaw]))[0, self.cfg.history:]
-        if self.settings.rigid_skeleton:
-            new = sk.fit_bone_lengths(new, self.bones)
         return new, p
 
     def _facing_input(self, stage: Stage, yaw: float) -> np.ndarray | None:
@@ -389,9 +389,12 @@ class RolloutEngine:
         return stage.hand_goal + (last[FINGER[tr.held.hand]] - tr.poses[tr.held.name][:3])
 
     def _append(self, state: RolloutState, new10: np.ndarray) -> np.ndarray:
-        """Append 10 fps frames and their 30 fps upsampling (``skeleton.blend_poses`` between them: bones keep
-        their lengths); returns the new output frames (K, 28, 3)."""
-        knots = np.concatenate([state.joints10[-1][None], new10])
+        """Append the generator's 10 fps frames (its history, as sampled) and the output's 30 fps frames:
+        those frames fitted to the policy's skeleton (``rigid_skeleton``) and upsampled from the last output
+        frame (``skeleton.blend_poses`` between them: bones keep their lengths); returns the new output
+        frames (K, 28, 3)."""
+        emitted = sk.fit_bone_lengths(new10, self.bones) if self.settings.rigid_skeleton else new10
+        knots = np.concatenate([state.joints[-1][None], emitted])
         s = np.arange(1, self.step * (len(knots) - 1) + 1) / self.step
         lo = np.minimum(np.floor(s).astype(int), len(knots) - 2)
         w = (s - lo)[:, None, None]
