@@ -133,6 +133,24 @@ FIT_MOBILITY: tuple[float, ...] = tuple(
                  "left_index1", "left_ring1", "right_index1", "right_ring1") else 1.0 for n in NAMES)
 
 
+_BONE_KIDS, _BONE_PARENTS = (np.array(x) for x in zip(*BONES))
+
+
+def _share_matrix() -> np.ndarray:
+    """(28, 27): joint j's shift from bone b's length error (Jacobi rounds of :func:`fit_bone_lengths`): the
+    child moves against the error and the parent with it, in proportion to FIT_MOBILITY, averaged over the
+    joint's bones."""
+    w = np.asarray(FIT_MOBILITY)
+    m = np.zeros((NUM_JOINTS, len(BONES)))
+    for b, (j, p) in enumerate(BONES):
+        m[j, b] -= w[j] / (w[j] + w[p])
+        m[p, b] += w[p] / (w[j] + w[p])
+    return m / np.maximum((m != 0).sum(axis=1, keepdims=True), 1)
+
+
+_SHARE = _share_matrix()
+
+
 def bone_lengths(joints: np.ndarray) -> np.ndarray:
     """Length (m) of each bone of BONES in poses (..., 28, 3): (..., 27)."""
     j = np.asarray(joints, dtype=np.float64)
@@ -153,44 +171,22 @@ def fit_bone_lengths(joints: np.ndarray, lengths: np.ndarray, iterations: int = 
     into the floor. A pose already of these lengths is returned unchanged."""
     out = np.array(joints, dtype=np.float64)
     target = np.asarray(lengths, dtype=np.float64)
-    kids, parents = np.array(BONES).T
-    w = np.asarray(FIT_MOBILITY)
-    share_kid = (w[kids] / (w[kids] + w[parents]))[:, None]
-    share_parent = 1.0 - share_kid
-    count = np.bincount(np.concatenate([kids, parents]), minlength=NUM_JOINTS).astype(np.float64)[:, None]
+    kids, parents = _BONE_KIDS, _BONE_PARENTS
     for _ in range(iterations):
         d = out[..., kids, :] - out[..., parents, :]
         n = np.linalg.norm(d, axis=-1, keepdims=True)
         corr = (n - target[:, None]) / np.maximum(n, 1e-9) * d
-        shift = np.zeros_like(out)
-        by_joint = np.moveaxis(shift, -2, 0)  # a view: (28, ..., 3)
-        np.add.at(by_joint, kids, np.moveaxis(-share_kid * corr, -2, 0))
-        np.add.at(by_joint, parents, np.moveaxis(share_parent * corr, -2, 0))
-        out += shift / count
-    for (j, p), length in zip(BONES, target):
-        d = out[..., j, :] - out[..., p, :]
-        n = np.linalg.norm(d, axis=-1, keepdims=True)
-        moved = out[..., p, :] + length * d / np.maximum(n, 1e-9)
-        delta = moved - out[..., j, :]
-        for k in _SUBTREE[j]:  # the bone's whole subtree moves with it, so its other bones keep their lengths
-            out[..., k, :] += delta
+        out += np.matmul(_SHARE, corr)  # each joint: its bones' shifts, averaged
+    d = out[..., kids, :] - out[..., parents, :]
+    unit = d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-9)
+    for b, (j, p) in enumerate(BONES):  # the exact pass: every bone at its length along its direction, outwards
+        out[..., j, :] = out[..., p, :] + target[b] * unit[..., b, :]
     if keep_feet_height:
         feet = list(FEET)
         lowest = np.asarray(joints, np.float64)[..., feet, 2].min(axis=-1) - out[..., feet, 2].min(axis=-1)
         out[..., 2] += lowest[..., None]
     return out
 
-
-def _subtree(j: int) -> tuple[int, ...]:
-    out, todo = [], [j]
-    while todo:
-        k = todo.pop()
-        out.append(k)
-        todo.extend(children(k))
-    return tuple(out)
-
-
-_SUBTREE: dict[int, tuple[int, ...]] = {j: _subtree(j) for j in range(NUM_JOINTS)}
 
 
 def blend_poses(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -202,10 +198,11 @@ def blend_poses(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
     a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
     w = np.asarray(w, np.float64)
     out = np.broadcast_to((1 - w) * a + w * b, np.broadcast_shapes(a.shape, b.shape, w.shape)).copy()
-    for j, p in BONES:
-        da, db = a[..., j, :] - a[..., p, :], b[..., j, :] - b[..., p, :]
-        la, lb = np.linalg.norm(da, axis=-1, keepdims=True), np.linalg.norm(db, axis=-1, keepdims=True)
-        wj = w[..., 0, :]
-        d = (1 - wj) * da / np.maximum(la, 1e-9) + wj * db / np.maximum(lb, 1e-9)
-        out[..., j, :] = out[..., p, :] + ((1 - wj) * la + wj * lb) * d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-9)
+    kids, parents = _BONE_KIDS, _BONE_PARENTS
+    da, db = a[..., kids, :] - a[..., parents, :], b[..., kids, :] - b[..., parents, :]
+    la, lb = np.linalg.norm(da, axis=-1, keepdims=True), np.linalg.norm(db, axis=-1, keepdims=True)
+    d = (1 - w) * da / np.maximum(la, 1e-9) + w * db / np.maximum(lb, 1e-9)
+    bone = ((1 - w) * la + w * lb) * d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-9)
+    for k, (j, p) in enumerate(BONES):  # outwards from the pelvis
+        out[..., j, :] = out[..., p, :] + bone[..., k, :]
     return out
