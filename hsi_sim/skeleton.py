@@ -131,8 +131,6 @@ BONES: tuple[tuple[int, int], ...] = tuple((j, p) for j, p in enumerate(PARENTS)
 FIT_MOBILITY: tuple[float, ...] = tuple(
     0.1 if n in ("pelvis", "left_ankle", "right_ankle", "left_foot", "right_foot", "left_wrist", "right_wrist",
                  "left_index1", "left_ring1", "right_index1", "right_ring1") else 1.0 for n in NAMES)
-
-
 _BONE_KIDS, _BONE_PARENTS = (np.array(x) for x in zip(*BONES))
 
 
@@ -154,8 +152,7 @@ _SHARE = _share_matrix()
 def bone_lengths(joints: np.ndarray) -> np.ndarray:
     """Length (m) of each bone of BONES in poses (..., 28, 3): (..., 27)."""
     j = np.asarray(joints, dtype=np.float64)
-    kids, parents = np.array(BONES).T
-    return np.linalg.norm(j[..., kids, :] - j[..., parents, :], axis=-1)
+    return np.linalg.norm(j[..., _BONE_KIDS, :] - j[..., _BONE_PARENTS, :], axis=-1)
 
 
 def fit_bone_lengths(joints: np.ndarray, lengths: np.ndarray, iterations: int = 12,
@@ -186,7 +183,6 @@ def fit_bone_lengths(joints: np.ndarray, lengths: np.ndarray, iterations: int = 
         lowest = np.asarray(joints, np.float64)[..., feet, 2].min(axis=-1) - out[..., feet, 2].min(axis=-1)
         out[..., 2] += lowest[..., None]
     return out
-
 
 
 def blend_poses(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:

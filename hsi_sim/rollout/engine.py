@@ -12,11 +12,12 @@ generator samples the window (history kept exactly, hand-penetration guidance in
 denoising steps, the standing body of locomotion / reach / release shifted out of furniture
 (``guidance.BodyGuidance``), and for reach / release the predicted hand pulled onto its target there,
 ``guidance.ReachGuidance``, and for sit / lie down the lowered body onto its pelvis goal,
-``guidance.SeatGuidance``); its 14 new frames are appended as they are (the next window's history) and,
-fitted to the policy's skeleton (the bone lengths of the training data, ``skeleton.fit_bone_lengths``;
-``RolloutSettings.rigid_skeleton``), upsampled to the output's 30 fps (between the 10 fps frames the
-pelvis moves linearly and the bones turn, ``skeleton.blend_poses``): the output the stage rules, the held objects and the played body
-read; the stage scheduler gives p(stage ends).
+``guidance.SeatGuidance``); its 14 new frames are appended as they are (the next window's history)
+and, fitted to the policy's skeleton (the bone lengths of the training data,
+``skeleton.fit_bone_lengths``; ``RolloutSettings.rigid_skeleton``), upsampled to the output's 30 fps
+(between the 10 fps frames the pelvis moves linearly and the bones turn, ``skeleton.blend_poses``):
+the output that the stage rules, the held objects and the played body read; the stage scheduler
+gives p(stage ends).
 
 Stage ends and success:
 - locomotion: the pelvis within ``arrive_m`` of the goal (the stage's own ``arrive_m`` when it is
@@ -598,7 +599,7 @@ class RolloutEngine:
             res.hand = min(res.closest_by_hand, key=lambda h: res.closest_by_hand[h][0])  # so far: the closer
             res.closest_m = res.closest_by_hand[res.hand][0]
             if closes:
-                i, hand = min(closes)  # the earlier grasp
+                i, hand = min(closes, key=lambda c: c[0])  # the earlier grasp (the planned hand on a tie)
                 tr.grasp(stage.target, hand, fine[i], first + i)
                 res.hand, res.grasp_frame, event = hand, first + i, True
                 held = tr.follow(fine[i:])
