@@ -23,9 +23,7 @@ from hsi_sim import skeleton as sk
 
 def bone_std_mm(joints: np.ndarray) -> np.ndarray:
     """(bones,) standard deviation over frames of each bone's length, mm."""
-    kids = [j for j in range(sk.NUM_JOINTS) if sk.PARENTS[j] >= 0]
-    lengths = np.linalg.norm(joints[:, kids] - joints[:, [sk.PARENTS[j] for j in kids]], axis=-1)
-    return lengths.std(axis=0) * 1e3
+    return sk.bone_lengths(joints).std(axis=0) * 1e3
 
 
 def main() -> int:

@@ -28,9 +28,7 @@ PENE_STRIDE = 10
 
 
 def _bone_std_mm(joints: np.ndarray) -> float:
-    parents = np.array(sk.PARENTS[1:])
-    lengths = np.linalg.norm(joints[:, 1:] - joints[:, parents], axis=-1)
-    return float(lengths.std(axis=0).max() * 1000.0)
+    return float(sk.bone_lengths(joints).std(axis=0).max() * 1000.0)
 
 
 def corpus_stats(corpus: Corpus, penetration: bool = True, progress: bool = False) -> dict:

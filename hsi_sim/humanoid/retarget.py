@@ -83,8 +83,7 @@ class RetargetResult:
 
 def noise_level(joints: np.ndarray) -> float:
     """Estimated joint noise (m, per axis) of a sequence (N, 28, 3) from bone-length jitter."""
-    parents = np.array(sk.PARENTS[1:])
-    lengths = np.linalg.norm(joints[:, 1:] - joints[:, parents], axis=-1)
+    lengths = sk.bone_lengths(joints)
     if lengths.shape[0] < 3:
         return 0.0
     return float(np.median(lengths.std(axis=0)) / np.sqrt(2.0))
