@@ -180,7 +180,7 @@ class StageResult:
     hand: str | None = None  # the hand the stage used: the planned one, or for a reach the one that reached
     # (the generator is not told which hand; it reaches with either), for a release the one that holds
     closest_by_hand: dict = field(default_factory=dict)  # reach: hand -> [closest m to the goal (grasp point), its
-    # frame, first frame within REACHED_M (a reach without a grasp)]
+    # frame, first frame within REACHED_M] (RolloutEngine._track_hands)
 
     def as_json(self) -> dict:
         used = {} if self.hand is None else {"hand": self.hand, "planned_hand": self.stage.hand}
@@ -567,37 +567,20 @@ class RolloutEngine:
         if stage.kind == "reach" and not grasping and stage.hand_goal is not None:
             # a reach without a grasp (a touch, also of a movable object): the event is the closest approach
             # to the goal of the hand that comes closest (the planned one on a tie)
-            last = {}
-            for hand in _hands(stage.hand):
-                d = np.linalg.norm(fine[:, FINGER[hand]] - stage.hand_goal, axis=1)
-                rec = res.closest_by_hand.setdefault(hand, [np.inf, None, None])
-                i = int(np.argmin(d))
-                if d[i] < rec[0]:
-                    rec[0], rec[1] = float(d[i]), first + i
-                within = np.flatnonzero(d < REACHED_M)
-                if rec[2] is None and len(within):
-                    rec[2] = first + int(within[0])
-                last[hand] = float(d[-1])
-            res.hand = min(res.closest_by_hand, key=lambda h: res.closest_by_hand[h][0])
-            res.closest_m, res.contact_frame, res.reached_frame = res.closest_by_hand[res.hand]
-            event = res.closest_m < self.settings.touch_m and last[res.hand] > res.closest_m + 0.01
+            d = self._track_hands(res, fine, first, stage.hand_goal)
+            _, res.contact_frame, res.reached_frame = res.closest_by_hand[res.hand]
+            event = res.closest_m < self.settings.touch_m and d[res.hand][-1] > res.closest_m + 0.01
             state.object_poses.extend(poses)
             return event
         if grasping and tr.held is None and res.grasp_frame is None:
             # the hand whose knuckle closes on the grasp point (either: the generator chooses), the planned
             # one first
-            point = tr.grasp_point(stage.target)
+            d = self._track_hands(res, fine, first, tr.grasp_point(stage.target))
             closes = []
-            for hand in _hands(stage.hand):
-                d = np.linalg.norm(fine[:, FINGER[hand]] - point, axis=1)
-                i = int(np.argmin(d))
-                rec = res.closest_by_hand.setdefault(hand, [np.inf, None, None])
-                if d[i] < rec[0]:
-                    rec[0], rec[1] = float(d[i]), first + i
-                if d[i] < self.settings.grasp_m and (i < len(d) - 1 or d[i] < ON_TARGET_M):  # closest, or on it
+            for hand, dh in d.items():
+                i = int(np.argmin(dh))
+                if dh[i] < self.settings.grasp_m and (i < len(dh) - 1 or dh[i] < ON_TARGET_M):  # closest, or on it
                     closes.append((i, hand))
-            res.hand = min(res.closest_by_hand, key=lambda h: res.closest_by_hand[h][0])  # so far: the closer
-            res.closest_m = res.closest_by_hand[res.hand][0]
             if closes:
                 i, hand = min(closes, key=lambda c: c[0])  # the earlier grasp (the planned hand on a tie)
                 tr.grasp(stage.target, hand, fine[i], first + i)
@@ -654,6 +637,26 @@ class RolloutEngine:
                         poses[j][rel.name] = path[k]
         state.object_poses.extend(poses)
         return event
+
+    @staticmethod
+    def _track_hands(res: StageResult, fine: np.ndarray, first: int, goal: np.ndarray) -> dict[str, np.ndarray]:
+        """Each hand's index-knuckle distance (K,) m to ``goal`` over the output frames ``fine`` (K, 28, 3)
+        from frame ``first``, the planned hand first; updates ``res.closest_by_hand`` (closest, its frame,
+        the first frame within REACHED_M) and makes ``res.hand`` / ``res.closest_m`` the closer hand's so far."""
+        out = {}
+        for hand in _hands(res.stage.hand):
+            d = np.linalg.norm(fine[:, FINGER[hand]] - goal, axis=1)
+            rec = res.closest_by_hand.setdefault(hand, [np.inf, None, None])
+            i = int(np.argmin(d))
+            if d[i] < rec[0]:
+                rec[0], rec[1] = float(d[i]), first + i
+            within = np.flatnonzero(d < REACHED_M)
+            if rec[2] is None and len(within):
+                rec[2] = first + int(within[0])
+            out[hand] = d
+        res.hand = min(res.closest_by_hand, key=lambda h: res.closest_by_hand[h][0])
+        res.closest_m = res.closest_by_hand[res.hand][0]
+        return out
 
     def _over_surface(self, stage: Stage, xy: np.ndarray) -> np.ndarray:
         """(K,) whether points xy (K, 2) lie over the stage's place surface, ``OVER_SURFACE_M`` in
