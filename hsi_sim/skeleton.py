@@ -126,23 +126,32 @@ def uncanonicalize(canonical: np.ndarray, origin: np.ndarray, yaw: np.ndarray) -
 
 #: the bones: (child, parent) joint pairs, children in PARENTS order (a parent before its children)
 BONES: tuple[tuple[int, int], ...] = tuple((j, p) for j, p in enumerate(PARENTS) if p >= 0)
-#: how freely :func:`fit_bone_lengths` moves each joint (inverse mass): the pelvis, the feet and the
+#: the rigid groups: a joint with several child joints, and those children — one rigid body in the
+#: humanoid (pelvis: hips and spine1; spine3: neck and collars; head: eyes; wrists: index and ring knuckles)
+RIGID_GROUPS: tuple[tuple[int, tuple[int, ...]], ...] = tuple(
+    (b, children(b)) for b in range(NUM_JOINTS) if len(children(b)) >= 2)
+#: the skeleton's distance constraints: the bones, then each rigid group's sibling pairs (which, with the
+#: bones to their parent, fix the group's shape)
+EDGES: tuple[tuple[int, int], ...] = BONES + tuple(
+    (a, c) for _, kids in RIGID_GROUPS for i, a in enumerate(kids) for c in kids[i + 1:])
+#: how freely :func:`fit_skeleton` moves each joint (inverse mass): the pelvis, the feet and the
 #: hands (wrist and knuckles) move least, so contacts stay where they were; elbows, knees, spine move most
 FIT_MOBILITY: tuple[float, ...] = tuple(
     0.1 if n in ("pelvis", "left_ankle", "right_ankle", "left_foot", "right_foot", "left_wrist", "right_wrist",
                  "left_index1", "left_ring1", "right_index1", "right_ring1") else 1.0 for n in NAMES)
 _BONE_KIDS, _BONE_PARENTS = (np.array(x) for x in zip(*BONES))
+_EDGE_A, _EDGE_B = (np.array(x) for x in zip(*EDGES))
 
 
 def _share_matrix() -> np.ndarray:
-    """(28, 27): joint j's shift from bone b's length error (Jacobi rounds of :func:`fit_bone_lengths`): the
-    child moves against the error and the parent with it, in proportion to FIT_MOBILITY, averaged over the
-    joint's bones."""
+    """(28, len(EDGES)): joint j's shift from edge e's length error (Jacobi rounds of :func:`fit_skeleton`):
+    the two joints move along the edge against the error in proportion to FIT_MOBILITY, averaged over the
+    joint's edges."""
     w = np.asarray(FIT_MOBILITY)
-    m = np.zeros((NUM_JOINTS, len(BONES)))
-    for b, (j, p) in enumerate(BONES):
-        m[j, b] -= w[j] / (w[j] + w[p])
-        m[p, b] += w[p] / (w[j] + w[p])
+    m = np.zeros((NUM_JOINTS, len(EDGES)))
+    for e, (a, b) in enumerate(EDGES):
+        m[a, e] -= w[a] / (w[a] + w[b])
+        m[b, e] += w[b] / (w[a] + w[b])
     return m / np.maximum((m != 0).sum(axis=1, keepdims=True), 1)
 
 
@@ -155,29 +164,57 @@ def bone_lengths(joints: np.ndarray) -> np.ndarray:
     return np.linalg.norm(j[..., _BONE_KIDS, :] - j[..., _BONE_PARENTS, :], axis=-1)
 
 
-def fit_bone_lengths(joints: np.ndarray, lengths: np.ndarray, iterations: int = 12,
-                     keep_feet_height: bool = True) -> np.ndarray:
-    """Poses (..., 28, 3) moved to have exactly the bone ``lengths`` (27,) m, moving each joint little.
+def edge_lengths(joints: np.ndarray) -> np.ndarray:
+    """Length (m) of each edge of EDGES (the bones, then the rigid groups' sibling pairs) in poses
+    (..., 28, 3): (..., len(EDGES))."""
+    j = np.asarray(joints, dtype=np.float64)
+    return np.linalg.norm(j[..., _EDGE_A, :] - j[..., _EDGE_B, :], axis=-1)
 
-    ``iterations`` rounds of position-based constraint projection (every bone at once, Jacobi: a bone
-    of length n that should be L moves its two joints along it by (n - L), shared in proportion to
-    FIT_MOBILITY, each joint's shifts averaged over its bones), then one pass from the pelvis outwards
-    that sets each bone to its length along its direction (exact; little is left to move after the
-    rounds). With ``keep_feet_height`` each pose is then shifted vertically so that its lowest foot
-    joint (ankles, toes) is as high as before: legs that come out short would otherwise be lengthened
-    into the floor. A pose already of these lengths is returned unchanged."""
+
+def _rotation_onto(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+    """Rotations (..., 3, 3) R minimizing sum_k |R src_k - dst_k|^2 for vectors src, dst (..., K, 3)
+    (broadcast; Kabsch: the SVD of the cross-covariance, with the reflection removed)."""
+    u, _, vt = np.linalg.svd(np.einsum("...ki,...kj->...ij", src, dst))
+    d = np.sign(np.linalg.det(np.swapaxes(vt, -1, -2) @ np.swapaxes(u, -1, -2)))
+    fix = np.ones(d.shape + (3,))
+    fix[..., 2] = np.where(d == 0, 1.0, d)
+    return np.swapaxes(vt, -1, -2) @ (fix[..., :, None] * np.swapaxes(u, -1, -2))
+
+
+def fit_skeleton(joints: np.ndarray, rest: np.ndarray, iterations: int = 12,
+                 keep_feet_height: bool = True) -> np.ndarray:
+    """Poses (..., 28, 3) moved onto the skeleton of the pose ``rest`` (28, 3), moving each joint little:
+    every bone at its length in ``rest`` and every rigid group (RIGID_GROUPS) in its shape there.
+
+    ``iterations`` rounds of position-based constraint projection over EDGES (every edge at once, Jacobi:
+    an edge of length n that should be L moves its two joints along it by (n - L), shared in proportion
+    to FIT_MOBILITY, each joint's shifts averaged over its edges), then one exact pass from the pelvis
+    outwards (little is left to move after the rounds): a single child along its bone's direction at the
+    bone's length; a rigid group's children at the rest offsets turned by the rotation that best maps
+    them onto the group's current offsets (Kabsch). With ``keep_feet_height`` each pose is then shifted
+    vertically so that its lowest foot joint (ankles, toes) is as high as before: legs that come out
+    short would otherwise be lengthened into the floor. A pose already of this skeleton is returned
+    unchanged."""
     out = np.array(joints, dtype=np.float64)
-    target = np.asarray(lengths, dtype=np.float64)
-    kids, parents = _BONE_KIDS, _BONE_PARENTS
+    rest = np.asarray(rest, dtype=np.float64)
+    target = edge_lengths(rest)
     for _ in range(iterations):
-        d = out[..., kids, :] - out[..., parents, :]
+        d = out[..., _EDGE_A, :] - out[..., _EDGE_B, :]
         n = np.linalg.norm(d, axis=-1, keepdims=True)
         corr = (n - target[:, None]) / np.maximum(n, 1e-9) * d
-        out += np.matmul(_SHARE, corr)  # each joint: its bones' shifts, averaged
-    d = out[..., kids, :] - out[..., parents, :]
-    unit = d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-9)
-    for b, (j, p) in enumerate(BONES):  # the exact pass: every bone at its length along its direction, outwards
-        out[..., j, :] = out[..., p, :] + target[b] * unit[..., b, :]
+        out += np.matmul(_SHARE, corr)  # each joint: its edges' shifts, averaged
+    offsets = out[..., _BONE_KIDS, :] - out[..., _BONE_PARENTS, :]  # the directions the exact pass keeps
+    groups = {b: (kids, _rotation_onto(rest[list(kids)] - rest[b], out[..., list(kids), :] - out[..., b, None, :]))
+              for b, kids in RIGID_GROUPS}
+    lengths = bone_lengths(rest)
+    for k, (j, p) in enumerate(BONES):  # outwards from the pelvis
+        if p in groups:
+            kids, rot = groups[p]
+            out[..., j, :] = out[..., p, :] + np.einsum("...ij,j->...i", rot, rest[j] - rest[p])
+        else:
+            d = offsets[..., k, :]
+            out[..., j, :] = out[..., p, :] + lengths[k] * d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True),
+                                                                             1e-9)
     if keep_feet_height:
         feet = list(FEET)
         lowest = np.asarray(joints, np.float64)[..., feet, 2].min(axis=-1) - out[..., feet, 2].min(axis=-1)
@@ -188,17 +225,31 @@ def fit_bone_lengths(joints: np.ndarray, lengths: np.ndarray, iterations: int = 
 def blend_poses(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
     """Poses between ``a`` and ``b`` (..., 28, 3) at weights ``w`` (..., 1, 1) in [0, 1]: the pelvis
     moves on the straight line, each bone turns from its direction in ``a`` to that in ``b`` (the
-    normalized blend of the two) and its length blends linearly, built outwards from the pelvis. Unlike
-    blending joint positions, a bone that turns keeps its length (a 30° turn would shorten a 0.25 m
-    forearm by 9 mm halfway)."""
-    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+    normalized blend of the two) and its length blends linearly, and each rigid group (RIGID_GROUPS)
+    turns as one: its offsets are the blend of a's and of b's turned back by the group's rotation R from
+    a to b, turned by R^w. Built outwards from the pelvis. Unlike blending joint positions, a bone that
+    turns keeps its length (a 30° turn would shorten a 0.25 m forearm by 9 mm halfway), and a hand
+    keeps its shape."""
+    from scipy.spatial.transform import Rotation
+
+    shape = np.broadcast_shapes(np.shape(a), np.shape(b), np.shape(w))
+    a, b = np.broadcast_to(np.asarray(a, np.float64), shape), np.broadcast_to(np.asarray(b, np.float64), shape)
     w = np.asarray(w, np.float64)
-    out = np.broadcast_to((1 - w) * a + w * b, np.broadcast_shapes(a.shape, b.shape, w.shape)).copy()
+    out = ((1 - w) * a + w * b).copy()
     kids, parents = _BONE_KIDS, _BONE_PARENTS
     da, db = a[..., kids, :] - a[..., parents, :], b[..., kids, :] - b[..., parents, :]
     la, lb = np.linalg.norm(da, axis=-1, keepdims=True), np.linalg.norm(db, axis=-1, keepdims=True)
     d = (1 - w) * da / np.maximum(la, 1e-9) + w * db / np.maximum(lb, 1e-9)
     bone = ((1 - w) * la + w * lb) * d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-9)
+    groups = {}
+    ww = np.broadcast_to(w[..., 0], shape[:-1])[..., :1]  # (..., 1)
+    for p, group in RIGID_GROUPS:
+        ga, gb = a[..., group, :] - a[..., p, None, :], b[..., group, :] - b[..., p, None, :]
+        rot = _rotation_onto(ga, gb)
+        turn = Rotation.from_matrix(rot.reshape(-1, 3, 3)).as_rotvec().reshape(rot.shape[:-1]) * ww
+        part = Rotation.from_rotvec(turn.reshape(-1, 3)).as_matrix().reshape(rot.shape)
+        mixed = (1 - w) * ga + w * np.einsum("...ji,...kj->...ki", rot, gb)  # b's offsets turned back onto a
+        groups.update({j: off for j, off in zip(group, np.moveaxis(np.einsum("...ij,...kj->...ki", part, mixed), -2, 0))})
     for k, (j, p) in enumerate(BONES):  # outwards from the pelvis
-        out[..., j, :] = out[..., p, :] + bone[..., k, :]
+        out[..., j, :] = out[..., p, :] + (groups[j] if j in groups else bone[..., k, :])
     return out

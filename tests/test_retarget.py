@@ -131,3 +131,26 @@ def test_weighting_a_joint_pulls_the_fit_onto_it(fk_motion, rng):
     weighted = Retargeter().solve(noisy, w, rounds=1)
     err = lambda fit: np.linalg.norm(fit.joints[:, k] - noisy[:, k], axis=-1).mean()  # noqa: E731
     assert err(weighted) < 0.5 * err(plain)
+
+
+def test_a_body_at_its_joint_limit_is_held_so_the_others_reach(humanoid):
+    """A straight arm 12 cm beyond where the chest puts its shoulder: the collar alone would need more
+    than its 40° limit. Refinement steps that keep pushing the clamped collar stall 1 cm short; holding
+    it once it is at its limit lets the spine take the knuckle there."""
+    rest = humanoid.shape.rest
+    arm = [sk.INDEX[f"left_{n}"] for n in ("shoulder", "elbow", "wrist", "index1", "ring1")]
+    forward = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # the left arm turned from +y to +x
+    targets = rest.copy()
+    targets[arm] = rest[arm[0]] + (rest[arm] - rest[arm[0]]) @ forward.T + [0.12, 0.0, 0.0]
+    k = sk.INDEX["left_index1"]
+    w = np.ones((1, 28))
+    w[:, k] = 30.0
+    errors = {}
+    for damping in (Retargeter.AT_LIMIT_DAMPING, 0.0):
+        r = Retargeter(humanoid)
+        r.AT_LIMIT_DAMPING = damping
+        fit = r.solve(targets[None], w, rounds=1)
+        _, local = humanoid.qpos_to_pose(fit.qpos)
+        assert rotation_angle(local[0, sk.INDEX["left_collar"]]) <= humanoid.limits[sk.INDEX["left_collar"]] + 1e-9
+        errors[damping] = float(np.linalg.norm(fit.joints[0, k] - targets[k]))
+    assert errors[Retargeter.AT_LIMIT_DAMPING] < 0.004 < 0.008 < errors[0.0]

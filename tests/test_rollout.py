@@ -500,7 +500,7 @@ def test_a_planner_reused_across_episodes_plans_from_where_the_objects_are(scene
 
 def test_generated_bones_keep_the_policy_skeleton_unless_asked_not_to(scene, tiny_policy):
     """An untrained generator's joints stretch every bone; the rollout's output is each window fitted to
-    the policy's skeleton (skeleton.fit_bone_lengths) and upsampled without shortening turning bones,
+    the policy's skeleton (skeleton.fit_skeleton: bones and the hands', chest's, pelvis's, head's shapes) and upsampled without shortening turning bones,
     while the generator's history stays its frames as sampled (the same with the fit off)."""
     nav = scene.walkable(0.25)
     start = _pose_at(nav.nearest_walkable(np.array([0.0, 0.0]), 3.0))
@@ -509,9 +509,9 @@ def test_generated_bones_keep_the_policy_skeleton_unless_asked_not_to(scene, tin
     for rigid in (True, False):
         engine = RolloutEngine(scene, tiny_policy, RolloutSettings(seed=0, max_stage_s=2.0, rigid_skeleton=rigid))
         state = engine.run(engine.begin(start), wave)
-        lengths[rigid] = sk.bone_lengths(np.stack(state.joints))
+        lengths[rigid] = sk.edge_lengths(np.stack(state.joints))  # the bones, and the rigid groups' shapes
         history[rigid] = np.stack(state.joints10)
-    want = sk.bone_lengths(tiny_policy.start_pose)
+    want = sk.edge_lengths(tiny_policy.start_pose)
     np.testing.assert_allclose(lengths[True], np.broadcast_to(want, lengths[True].shape), atol=1e-9)
     assert np.abs(lengths[False] - want).max() > 0.05  # the raw network output is far from it
     np.testing.assert_array_equal(history[True], history[False])  # the generator sees its own frames either way

@@ -48,28 +48,34 @@ def test_check_joints_rejects_bad_input(bad, match):
         sk.check_joints(bad)
 
 
-def test_fit_bone_lengths_restores_the_skeleton_and_keeps_contacts(fk_motion, rng):
+def test_fit_skeleton_restores_bones_and_rigid_groups_and_keeps_contacts(fk_motion, rng):
     _, joints = fk_motion
     poses = joints[:60]
-    lengths = sk.bone_lengths(poses[0])
-    np.testing.assert_allclose(sk.bone_lengths(poses), np.broadcast_to(lengths, (60, 27)), atol=1e-9)  # FK: rigid
-    assert np.abs(sk.fit_bone_lengths(poses, lengths) - poses).max() < 1e-9  # a rigid pose stays as it is
+    rest = poses[0]
+    edges = sk.edge_lengths(rest)
+    np.testing.assert_allclose(sk.edge_lengths(poses), np.broadcast_to(edges, (60, len(sk.EDGES))), atol=1e-9)  # FK
+    assert np.abs(sk.fit_skeleton(poses, rest) - poses).max() < 1e-9  # a pose of this skeleton stays as it is
     noisy = poses + rng.normal(0.0, 0.01, poses.shape)  # 1 cm per joint: bones off by ~1.4 cm
     assert (sk.bone_lengths(noisy).std(axis=0) * 1e3).max() > 8.0
-    fitted = sk.fit_bone_lengths(noisy, lengths)
-    np.testing.assert_allclose(sk.bone_lengths(fitted), np.broadcast_to(lengths, (60, 27)), atol=1e-9)
+    fitted = sk.fit_skeleton(noisy, rest)
+    # every bone at its length, and the hands, chest, pelvis and head in their shape (the sibling pairs)
+    np.testing.assert_allclose(sk.edge_lengths(fitted), np.broadcast_to(edges, (60, len(sk.EDGES))), atol=1e-9)
+    for b, kids in sk.RIGID_GROUPS:  # a group's shape up to a rotation: its offsets' Gram matrix
+        off, off0 = fitted[:, list(kids)] - fitted[:, b, None], rest[list(kids)] - rest[b]
+        np.testing.assert_allclose(off @ np.swapaxes(off, 1, 2), np.broadcast_to(off0 @ off0.T, (60,) + (len(kids),) * 2),
+                                   atol=1e-9)
     moved = np.linalg.norm(fitted - noisy, axis=-1)
-    assert moved.mean() < 0.012  # about the noise, not more
+    assert moved.mean() < 0.02  # about the noise, not more
     contacts = list(sk.INDEX_FINGERS) + list(sk.ANKLES) + [sk.PELVIS]
     assert moved[:, contacts].mean() < moved[:, [sk.INDEX["left_elbow"], sk.INDEX["right_knee"]]].mean()
-    np.testing.assert_allclose(sk.fit_bone_lengths(noisy[7], lengths), fitted[7], atol=1e-9)  # one pose = batched
+    np.testing.assert_allclose(sk.fit_skeleton(noisy[7], rest), fitted[7], atol=1e-9)  # one pose = batched
     feet = list(sk.FEET)  # the lowest foot joint of each pose keeps its height (stretched legs miss the floor)
     np.testing.assert_allclose(fitted[:, feet, 2].min(axis=1), noisy[:, feet, 2].min(axis=1), atol=1e-9)
-    free = sk.fit_bone_lengths(noisy, lengths, keep_feet_height=False)
+    free = sk.fit_skeleton(noisy, rest, keep_feet_height=False)
     assert np.abs(free[:, feet, 2].min(axis=1) - noisy[:, feet, 2].min(axis=1)).max() > 1e-3
 
 
-def test_blend_poses_turns_bones_without_shortening_them(fk_motion):
+def test_blend_poses_turns_bones_and_rigid_groups_without_bending_them(fk_motion):
     _, joints = fk_motion
     a, b = joints[0], joints[30] @ sk.yaw_matrix(0.8).T  # a turned body: bones rotate between the two
     w = np.linspace(0.0, 1.0, 7)[:, None, None]
@@ -77,6 +83,8 @@ def test_blend_poses_turns_bones_without_shortening_them(fk_motion):
     np.testing.assert_allclose(out[0], a, atol=1e-12)
     np.testing.assert_allclose(out[-1], b, atol=1e-12)
     np.testing.assert_allclose(sk.bone_lengths(out), np.broadcast_to(sk.bone_lengths(a), (7, 27)), atol=1e-9)
+    edges = sk.edge_lengths(a)  # the hands, chest, pelvis and head turn as one: their sibling pairs keep too
+    np.testing.assert_allclose(sk.edge_lengths(out), np.broadcast_to(edges, (7, len(edges))), atol=1e-9)
     linear = (1 - w) * a + w * b
     assert (sk.bone_lengths(a) - sk.bone_lengths(linear[3])).max() > 0.005  # what the linear blend loses
     np.testing.assert_allclose(out[:, sk.PELVIS], linear[:, sk.PELVIS], atol=1e-12)

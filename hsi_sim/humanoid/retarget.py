@@ -18,8 +18,11 @@
      (forearm pronation, tibial rotation, a spine that twists along its length).
 3. Refinement: damped least squares (Levenberg-Marquardt) on all 28 joint positions with the
    Gauss-Newton terms of :func:`hsi_sim.humanoid.kinematics.normal_equations`; every step is
-   projected onto the cone joint limits. Damping keeps unobservable twists where step 2 put
-   them, so twist stays continuous from frame to frame.
+   projected onto the cone joint limits, and a body the projection stopped is held (damped by
+   ``AT_LIMIT_DAMPING``) in the steps after, so the bodies free to move take up the error (a
+   straight arm whose collar hits its limit is reached by the spine, not left 9 cm short).
+   Damping keeps unobservable twists where step 2 put them, so twist stays continuous from
+   frame to frame.
 Errors are Euclidean distances per joint, metres.
 """
 
@@ -38,7 +41,7 @@ from scipy.ndimage import gaussian_filter1d
 from scipy.spatial.transform import Rotation
 
 from hsi_sim.rotations import (axis_angle, clamp_angle, continuous_quats, exp_map, matrix_to_quat, normalize,
-                               quat_to_matrix, rotation_between, wahba)
+                               quat_to_matrix, rotation_angle, rotation_between, wahba)
 
 #: bodies whose knee/elbow hinge fixes their twist: body -> (child, grandchild, rest hinge axis)
 _HINGED = {
@@ -163,6 +166,8 @@ class Retargeter:
     MAX_SMOOTH_FRAMES = 3.0
     #: how far (rad) the refinement may move a rotation from its smoothed start per metre of noise
     PRIOR_RAD = 0.15
+    #: damping (m^2/rad^2) of a body's rotation once a refinement step has hit its joint limit: held there
+    AT_LIMIT_DAMPING = 1e3
 
     def __init__(self, humanoid: Humanoid | None = None, iterations: int = 2, damping: float = 1e-3,
                  smoothing: float | None = None) -> None:
@@ -236,7 +241,8 @@ class Retargeter:
     # -- step 3 -----------------------------------------------------------------------------
     def refine(self, targets: np.ndarray, root: np.ndarray, local: np.ndarray,
                prior: float = 0.0, weights: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Damped least-squares iterations on joint positions, projected on the joint limits.
+        """Damped least-squares iterations on joint positions, projected on the joint limits (a body
+        stopped there is held, ``AT_LIMIT_DAMPING``, in the later steps of this call).
 
         ``prior`` (m^2/rad^2) weighs a pull of every local rotation back to its starting value;
         ``weights`` (N, 28) weigh the joints (1 when None): minimizes
@@ -245,9 +251,13 @@ class Retargeter:
         start = local
         eye = self.damping * np.eye(3 + 3 * sk.NUM_BODY_JOINTS)
         eye[3:, 3:] += prior * np.eye(3 * sk.NUM_BODY_JOINTS)
+        limits = self.humanoid.limits[None, :]
+        held = np.zeros((n, sk.NUM_BODY_JOINTS), bool)  # bodies a step has pushed past their limit
+        rows = np.arange(3, 3 + 3 * sk.NUM_BODY_JOINTS)
         for _ in range(self.iterations):
             world, joints = forward_kinematics(self._offsets, root, local)
             hess, grad = normal_equations(joints, targets - joints, weights)
+            hess[:, rows, rows] += np.repeat(held, 3, axis=1) * self.AT_LIMIT_DAMPING
             if prior > 0:
                 # a world rotation w_b changes only L_b (L_b <- L_b exp(R_b^T w_b)); the pull to L_b0
                 # is w_b = R_b log(L_b^T L_b0)
@@ -259,7 +269,8 @@ class Retargeter:
             # a world rotation w of body b's subtree: R_b <- exp(w) R_b, i.e. L_b <- L_b exp(R_b^T w)
             body_w = np.einsum("nbji,nbj->nbi", world, w)
             local = local @ exp_map(body_w)
-            local = clamp_angle(local, self.humanoid.limits[None, :])
+            held |= rotation_angle(local) > limits
+            local = clamp_angle(local, limits)
         return root, local
 
     def solve(self, targets: np.ndarray, weights: np.ndarray | None = None, rounds: int = 0,

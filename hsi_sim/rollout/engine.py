@@ -13,8 +13,8 @@ denoising steps, the standing body of locomotion / reach / release shifted out o
 (``guidance.BodyGuidance``), and for reach / release the predicted hand pulled onto its target there,
 ``guidance.ReachGuidance``, and for sit / lie down the lowered body onto its pelvis goal,
 ``guidance.SeatGuidance``); its 14 new frames are appended as they are (the next window's history)
-and, fitted to the policy's skeleton (the bone lengths of the training data,
-``skeleton.fit_bone_lengths``; ``RolloutSettings.rigid_skeleton``), upsampled to the output's 30 fps
+and, fitted to the policy's skeleton (the bone lengths and rigid groups of the training data,
+``skeleton.fit_skeleton``; ``RolloutSettings.rigid_skeleton``), upsampled to the output's 30 fps
 (between the 10 fps frames the pelvis moves linearly and the bones turn, ``skeleton.blend_poses``):
 the output that the stage rules, the held objects and the played body read; the stage scheduler
 gives p(stage ends).
@@ -144,10 +144,11 @@ class RolloutSettings:
     # event (or fail after REACH_PATIENCE windows), other interactions after RULE_WINDOWS windows
     threads: int | None = 1  # torch intra-op threads (batch-1 windows: 1 thread 38 ms, 2 threads 72 ms measured)
     progress_cap: str | None = None  # a PROGRESS_CAPS table: sit / lie down's generator progress capped (issue 12)
-    rigid_skeleton: bool = True  # the output's frames fitted to the policy's skeleton (skeleton.fit_bone_lengths):
-    # the output layer that keeps the bones at the lengths of the training data, while the generator's history
-    # stays its own frames as sampled; not a guide (it reads no scene and no goal), so the model-alone rows keep
-    # it; False: the network's joints as sampled
+    rigid_skeleton: bool = True  # the output's frames fitted to the policy's skeleton (skeleton.fit_skeleton):
+    # the output layer that keeps the bones and rigid groups (hands, chest, pelvis, head) of the training data, while
+    # the generator's history
+    # stays its own frames as sampled; not a guide (it reads no scene and no goal), so the model-alone rows
+    # keep it; False: the network's joints as sampled
 
     def without_guides(self) -> "RolloutSettings":
         """The same settings with every guide off: the model alone (turns on the spot still happen,
@@ -259,8 +260,8 @@ class RolloutEngine:
         #: them, pauses, or raises :class:`Cancelled` there); None: nothing
         self.window_hook = None
         self._current: StageResult | None = None
-        #: bone lengths (27,) m of the policy's start pose: the one skeleton of the training data
-        self.bones = sk.bone_lengths(policy.start_pose)
+        #: the policy's start pose (28, 3): its bones and rigid groups are the one skeleton of the training data
+        self.skeleton = np.asarray(policy.start_pose, np.float64)
 
     def _make_guides(self, g: MotionGenerator) -> Guides:
         s, h, bounds = self.settings, self.cfg.history, self.scene.index.bounds
@@ -394,7 +395,7 @@ class RolloutEngine:
         those frames fitted to the policy's skeleton (``rigid_skeleton``) and upsampled from the last output
         frame (``skeleton.blend_poses`` between them: bones keep their lengths); returns the new output
         frames (K, 28, 3)."""
-        emitted = sk.fit_bone_lengths(new10, self.bones) if self.settings.rigid_skeleton else new10
+        emitted = sk.fit_skeleton(new10, self.skeleton) if self.settings.rigid_skeleton else new10
         knots = np.concatenate([state.joints[-1][None], emitted])
         s = np.arange(1, self.step * (len(knots) - 1) + 1) / self.step
         lo = np.minimum(np.floor(s).astype(int), len(knots) - 2)
