@@ -226,6 +226,30 @@ def test_it_is_the_held_object_and_objects_move(living):
     _check_floor(living, plan)
 
 
+def test_put_down_point_lies_inside_where_the_rollout_lets_go(living):
+    """From every side of the (cleared) side table the place point is PLACE_MARGIN_M inside the region
+    where the rollout lets go (OVER_SURFACE_M in from the edges): an object carried to within that of it
+    is over the surface (the nearest point at 0.7 of a 15 cm half extent was 1.5 mm from that region's
+    edge)."""
+    from hsi_sim.vocabulary.actions import OVER_SURFACE_M, PLACE_MARGIN_M
+
+    table = living.scene.index.objects["side_table_0"]
+    place = next(a for a in table.anchors if a.kind == "place")
+    c, s = np.cos(place.facing), np.sin(place.facing)
+    for angle in np.linspace(0.0, 2 * np.pi, 8, endpoint=False):
+        living.reset()
+        mug = living.object_pose["mug_0"].copy()
+        mug[:3] = (0.0, -0.6, 0.43)  # off the side table, onto the coffee table
+        living.set_object_poses({"mug_0": mug})
+        start = living.nav.nearest_walkable(place.pos[:2] + 1.2 * np.array([np.cos(angle), np.sin(angle)]), 3.0)
+        first = living.plan("grab the remote", standing(*start))
+        goal = living.plan("put it on the side table", first.final_state).stages[-1].hand_goal
+        d = goal[:2] - place.pos[:2]
+        local = np.abs([c * d[0] + s * d[1], -s * d[0] + c * d[1]])
+        assert np.all(local <= place.size[:2] - OVER_SURFACE_M - PLACE_MARGIN_M + 1e-9), (angle, local)
+    living.reset()
+
+
 def test_put_down_avoids_objects_already_on_the_surface(living):
     """A put-down target whose spot another object covers moves to a free part of the surface."""
     first = living.plan("grab the remote", standing(1.5, 0.5))

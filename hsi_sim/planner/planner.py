@@ -17,7 +17,7 @@ sits or lies and the step needs its feet:
   CLEARLY_LEFT m to the left of the arrival heading;
 - put X on Y: carry to a cell 0.45-0.75 m from Y's place anchor (the one nearest COMFORT_Z m
   high), release put_down with hand_goal = the surface point nearest the spot, clipped to 0.7 of
-  the half extents, z = surface + the object's base offset + 2 mm (``SequenceBuilder.put_away``
+  the half extents and to PLACE_MARGIN_M inside where the rollout lets go, z = surface + the object's base offset + 2 mm (``SequenceBuilder.put_away``
   without its jitter); carry X to Y = pick up when needed + put (a carry walk only, when Y has
   no surface); touch X: reach "reach" to X's place anchor (or top) + 1 cm;
 - in-place actions with an object (drink, read, use the remote ...): pick the object up if it
@@ -50,7 +50,8 @@ from hsi_sim.planner.stages import CharacterState, Plan, Stage
 from hsi_sim.rotations import quat_to_matrix
 from hsi_sim.scene import Scene
 from hsi_sim.scene.loader import Anchor, SceneObject
-from hsi_sim.vocabulary.actions import GESTURE_CLEARANCE, GESTURES, HAND_HELD_ACTIONS, PLAN_CLEARANCE, TEXT_KEY
+from hsi_sim.vocabulary.actions import (GESTURE_CLEARANCE, GESTURES, HAND_HELD_ACTIONS, OVER_SURFACE_M, PLACE_MARGIN_M,
+                                       PLAN_CLEARANCE, TEXT_KEY)
 from hsi_sim.vocabulary.texts import HELD_OUT_EVERY, TEMPLATES
 
 SEAT_FRONT = 0.6  # m in front of a sit anchor where the walk ends (SequenceBuilder.sit)
@@ -644,24 +645,27 @@ class Planner:
         return stages
 
     def _free_place_point(self, place: Anchor, name: str, w: _World) -> np.ndarray:
-        """Where ``name``'s origin goes on ``place``: the surface point nearest the character (within
-        0.7 of the half extents) whose footprint no other object's covers (on a 5 cm lattice over the
-        surface; the nearest point when all are covered); z = surface + the object's base + 2 mm."""
+        """Where ``name``'s origin goes on ``place``: the surface point nearest the character whose
+        footprint no other object's covers, on a 5 cm lattice within 0.7 of the half extents; a point
+        ``PLACE_MARGIN_M`` inside where the rollout lets go (``OVER_SURFACE_M`` in from the edges) first,
+        so that the object carried near it is over the surface; the nearest point when all are covered.
+        z = surface + the object's base + 2 mm."""
         c, s = math.cos(place.facing), math.sin(place.facing)
         d = w.state.pelvis_xy - place.pos[:2]
         lim = 0.7 * place.size[:2]
-        near = np.clip([c * d[0] + s * d[1], -s * d[0] + c * d[1]], -lim, lim)
+        inner = np.minimum(lim, np.maximum(place.size[:2] - OVER_SURFACE_M - PLACE_MARGIN_M, 0.0))
         gx, gy = (np.linspace(-m, m, max(1, int(2 * m / 0.05) + 1)) for m in lim)
         local = np.stack(np.meshgrid(gx, gy, indexing="ij"), axis=-1).reshape(-1, 2)
-        local = local[np.argsort(np.linalg.norm(local - near, axis=1), kind="stable")]
-        local = np.vstack([near[None], local])
+        local = np.vstack([np.clip([c * d[0] + s * d[1], -s * d[0] + c * d[1]], -inner, inner)[None], local])
+        local = local[np.argsort(np.linalg.norm(local - local[0], axis=1), kind="stable")]
         xy = place.pos[:2] + local @ np.array([[c, s], [-s, c]])
         mine = self._radius(name)
         free = np.ones(len(xy), bool)
         for other, pose in w.object_pose.items():
             if other != name and abs(pose[2] - place.pos[2]) < 0.3:
                 free &= np.linalg.norm(xy - pose[:2], axis=1) > mine + self._radius(other)
-        k = int(np.argmax(free)) if free.any() else 0
+        within = np.all(np.abs(local) <= inner + 1e-9, axis=1)
+        k = int(np.argmax(free & within)) if (free & within).any() else int(np.argmax(free)) if free.any() else 0
         return np.array([xy[k, 0], xy[k, 1], place.pos[2] + self._base[name] + 0.002])
 
     def _radius(self, name: str) -> float:

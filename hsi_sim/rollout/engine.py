@@ -80,7 +80,7 @@ from hsi_sim.rollout.objects import LEVEL_M, ObjectTracker
 from hsi_sim.rollout.policy import Policy
 from hsi_sim.scene import Scene
 from hsi_sim.scene.navigation import off_path, steering_point
-from hsi_sim.vocabulary.actions import TURN_BEFORE_WALK
+from hsi_sim.vocabulary.actions import OVER_SURFACE_M, TURN_BEFORE_WALK
 from hsi_sim.vocabulary.stages import FACING_GOALS, LOCOMOTION, STAGES
 from hsi_sim.vocabulary.texts import TEMPLATES
 
@@ -94,7 +94,6 @@ TURN_MID_WALK = np.deg2rad(100.0)  # a walk whose way gets this far off the head
 MAX_TURN_WINDOWS = 9  # turning windows per locomotion stage, at most
 TURNED = np.deg2rad(20.0)  # facing the way within this ends the turn
 ON_TARGET_M = 0.02  # m: a hand this close grasps at once (else at its closest approach)
-OVER_SURFACE_M = 0.03  # m: a put-down lets go only this far inside its surface's edges
 REPLAN_M = 0.4  # m: a walk this far from its path plans a new one from where it is
 STALLED_M = 0.05  # m: a locomotion window whose pelvis moved less than this has stopped
 REACHED_M = 0.20  # the paper's "time used" threshold for reaching

@@ -8,7 +8,10 @@
   keep to the 0.25 m map);
 - ``GESTURE_CLEARANCE`` (m): free floor around the pelvis for bowing, squatting, stretching;
 - ``TURN_BEFORE_WALK`` (rad): a walk whose way is this far off the heading starts with a turn on
-  the spot (every corpus walk starts facing its path)."""
+  the spot (every corpus walk starts facing its path);
+- ``OVER_SURFACE_M`` (m): a put-down lets go only this far inside its place surface's edges;
+  ``PLACE_MARGIN_M`` (m): the planner's place point lies this much farther in, so that an object
+  carried to within it of the point is over the surface."""
 
 from __future__ import annotations
 
@@ -17,6 +20,8 @@ import numpy as np
 PLAN_CLEARANCE = 0.3
 GESTURE_CLEARANCE = 0.7
 TURN_BEFORE_WALK = float(np.deg2rad(45.0))
+OVER_SURFACE_M = 0.03
+PLACE_MARGIN_M = 0.05
 HAND_HELD_ACTIONS = {
     "drink": ("cup", "mug", "glass", "bottle", "can"), "eat": ("bowl", "apple", "orange", "banana", "plate"),
     "read_book": ("book",), "phone_call": ("phone",), "play_gamepad": ("gamepad",), "type_laptop": ("laptop", "keyboard"),
