@@ -178,14 +178,26 @@ def test_object_let_go_by_the_length_guard_fails(living, standing):
     assert r["reason"] == "let go by the length guard, not at the place"
 
 
-def test_reach_end_is_the_arms_apex_not_the_nearest_frame():
+def test_reach_end_is_the_hands_farthest_rest_in_the_body_frame(humanoid):
+    """A squat to a low shelf: the body goes down 0.35 m while the hand goes 0.3 m forward and rests
+    there (closer to the chest than when it hangs), then the body stands up, the arm hanging at rest
+    again. The reach ends at the rest on the shelf; the arm's apex from the chest would be the hanging
+    arm after it. A body turned and moved elsewhere gives the same frame (the body's own frame)."""
     from hsi_sim.checks.success import reach_end
 
-    t = np.linspace(0.0, 1.0, 61)
-    out = np.sin(np.pi * t) * 0.6  # the hand goes out 0.6 m and comes back
-    finger = np.stack([out, np.zeros_like(t), np.full_like(t, 1.2)], axis=1)
-    finger[25:36, 0] = 0.6  # ... and rests at its apex for a third of a second
-    chest = np.zeros_like(finger) + [0.0, 0.0, 1.3]
-    k = reach_end(finger, chest, 60.0)
-    assert 25 <= k <= 35
-    assert reach_end(finger, chest, 60.0) == k  # no target in it: a target elsewhere changes nothing
+    t = np.arange(90)
+    ramp = lambda a, b: np.clip((t - a) / (b - a), 0.0, 1.0)  # noqa: E731
+    down = 0.35 * (ramp(0, 30) - ramp(45, 75))  # squat 0-30, hold, stand 45-75, hold
+    out = ramp(0, 30) - ramp(45, 75)
+    body = np.repeat(humanoid.shape.rest[None], len(t), axis=0)
+    body[:, :, 2] -= down[:, None]
+    chest = body[:, sk.INDEX["spine3"]]
+    finger = chest + [0.05, -0.2, -0.55] + out[:, None] * np.array([0.3, 0.0, 0.2])  # the arm hanging, then forward
+    end = reach_end(finger, body, 30.0)
+    assert 30 <= end <= 45
+    apex = np.linalg.norm(finger - chest, axis=1)
+    assert apex[80] > apex[end]  # what the chest-relative apex would have chosen
+    turn = sk.yaw_matrix(2.0)
+    assert reach_end(finger @ turn.T + [3.0, -1.0, 0.0], body @ turn.T + [3.0, -1.0, 0.0], 30.0) == end
+
+

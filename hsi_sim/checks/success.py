@@ -20,8 +20,8 @@ stage's ``reason``. Units: metres, degrees in the reasons; frames at the episode
   on the bed);
 - reach with a grasp: at the weld frame the played index knuckle within ``GRASP_M`` of the
   object's grasp point (the object's pose at that frame);
-- reach without a grasp (a touch): at the reach's end (:func:`reach_end`: the apex of the arm,
-  where the knuckle is farthest from the chest while the hand is at rest — found without looking
+- reach without a grasp (a touch): at the reach's end (:func:`reach_end`: where the hand at rest is
+  farthest, in the body's own frame, from where it was when the reach began — found without looking
   at the target; the corpus's reach stages go on to stand back up, so the stage's last frame comes
   after the hand withdrew) the played knuckle within ``TOUCH_M`` of the target;
 - release: the object let go inside the stage (never by the length guard), the played knuckle
@@ -60,16 +60,24 @@ def _angle_deg(a: float, b: float) -> float:
     return abs(float(np.rad2deg((a - b + np.pi) % (2 * np.pi) - np.pi)))
 
 
-def reach_end(finger: np.ndarray, chest: np.ndarray, fps: float) -> int:
-    """Index (into ``finger`` (T, 3)) where a reach ends: the apex of the arm, the frame where the
-    knuckle is farthest from the chest ``chest`` (T, 3) among those where it moves slower than
-    ``HOLD_SPEED`` m/s (among all frames if it never slows). The target plays no part in it."""
-    finger = np.asarray(finger, np.float64)
-    reach = np.linalg.norm(finger - np.asarray(chest, np.float64), axis=1)
+def reach_end(finger: np.ndarray, body: np.ndarray, fps: float) -> int:
+    """Index (into ``finger`` (T, 3)) where a reach ends: the frame where the knuckle, among those where
+    it moves slower than ``HOLD_SPEED`` m/s (among all frames if it never slows), is farthest from where
+    it was at the first frame, both taken in the body's own frame (relative to the pelvis's floor point,
+    turned by its heading; ``body`` (T, 28, 3) the poses). The body frame keeps a squat's reach down to a
+    low shelf (the chest goes down with the hand) and leaves out a hand that is only carried along by a
+    walk or a turn. The target plays no part in it."""
+    finger, body = np.asarray(finger, np.float64), np.asarray(body, np.float64)
+    rel = finger.copy()
+    rel[:, :2] -= body[:, sk.PELVIS, :2]
+    h = sk.heading(body)
+    c, s = np.cos(h), np.sin(h)
+    rel[:, 0], rel[:, 1] = c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]
+    out = np.linalg.norm(rel - rel[0], axis=1)
     speed = np.r_[np.inf, np.linalg.norm(np.diff(finger, axis=0), axis=1) * fps]
     still = np.flatnonzero(speed < HOLD_SPEED)
     pool = still if len(still) else np.arange(len(finger))
-    return int(pool[np.argmax(reach[pool])])
+    return int(pool[np.argmax(out[pool])])
 
 
 def grasp_point(local_site: np.ndarray, pose: np.ndarray) -> np.ndarray:
@@ -212,7 +220,7 @@ class StageJudge:
         if goal is None:
             return False, "a reach without a target"
         goal = np.asarray(goal, np.float64)
-        k = a + reach_end(self.played[a:end, finger], self.played[a:end, sk.INDEX["spine3"]], self.fps)
+        k = a + reach_end(self.played[a:end, finger], self.played[a:end], self.fps)
         d = float(np.linalg.norm(self.played[k, finger] - goal))
         self.details = {"reach_error_m": d, "reach_end_frame": int(k)}
         return d <= TOUCH_M, f"played index knuckle {d:.3f} m from the target where the reach ended (rule: <= {TOUCH_M} m)"

@@ -134,7 +134,8 @@ def locomotion(ctx: Context, trial: dict, row: str, track: Path | None = None) -
 def reaching(ctx: Context, trial: dict, row: str, track: Path | None = None) -> dict:
     """Walk towards the target and reach it (the planner's plan of the trial's text with the target as
     its 3-D goal: a walk to a touch spot when it is not within arm's reach, then the reach). Error at
-    the reach's end (its arm apex, ``reach_end``), time used from the trial's start."""
+    the reach's end (the hand's farthest rest from where the reach began, in the body's frame:
+    ``reach_end``), time used from the trial's start."""
     from hsi_sim.errors import UserError
     from hsi_sim.planner.stages import CharacterState
 
@@ -156,7 +157,7 @@ def reaching(ctx: Context, trial: dict, row: str, track: Path | None = None) -> 
     finger = played[:, FINGER[hand]]
     d = np.linalg.norm(finger - target, axis=1)
     start = ran[0].start if ran else len(d) - 1
-    k = start + (reach_end(finger[start:], played[start:, sk.INDEX["spine3"]], OUT_FPS) if ran else 0)
+    k = start + (reach_end(finger[start:], played[start:], OUT_FPS) if ran else 0)
     within = np.flatnonzero(d <= REACHED_M)
     _save_track(track, qpos)
     walks = [r for r in state.stages if r.stage.kind != "reach"]

@@ -142,8 +142,9 @@ def markdown(results: dict) -> str:
                   "from it, then the reach; the reach runs from wherever the walk ended; walk arrived = the walk met "
                   "its 0.12 m arrival). Time used counts from the trial's start. "
                   "error = index knuckle of the hand that reached (the one that came closer: the generator is not "
-                  "told which; the guides pull the planned one) to target where the reach ended (the arm's apex: "
-                  "the knuckle farthest from the chest while the hand is at rest, found without the target; the corpus's reach stages go on "
+                  "told which; the guides pull the planned one) to target where the reach ended (the hand's "
+                  "farthest rest, in the body's own frame, from where it was when the reach began, found without the target; "
+                  "the corpus's reach stages go on "
                   "to stand back up, so the stage's last frame is after the withdrawal — its error is the column "
                   "before last); time = first within 0.20 m; success = error ≤ 0.06 m.", "",
                   "| row | n | error (m) | median error | time used (s) | success | within 0.20 m | error at the stage's last frame | closest approach | walk arrived |",
