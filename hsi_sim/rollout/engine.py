@@ -23,7 +23,8 @@ Stage ends and success:
 - locomotion: the pelvis within ``arrive_m`` of the goal (the stage's own ``arrive_m`` when it is
   tighter: walks to a grasp or place spot), or within the settings' ``arrive_m`` (the strict
   rule's tolerance) when p ≥ threshold or the walk stopped (a window's pelvis moved < ``STALLED_M``,
-  or 2 windows came no closer);
+  or 2 windows came no closer) — the settings' radius less ``ARRIVE_SLACK_M``, as the played body
+  is judged;
 - reach: a pick-up — either hand's index knuckle at its closest to the grasp point, closer than
   ``grasp_m`` — then p ≥ threshold or one more window; the weld switches on at that frame (a touch,
   of furniture or of a movable object: the closest approach closer than ``touch_m``, the hand moving
@@ -97,6 +98,7 @@ ON_TARGET_M = 0.02  # m: a hand this close grasps at once (else at its closest a
 REPLAN_M = 0.4  # m: a walk this far from its path plans a new one from where it is
 STALLED_M = 0.05  # m: a locomotion window whose pelvis moved less than this has stopped
 REACHED_M = 0.20  # the paper's "time used" threshold for reaching
+ARRIVE_SLACK_M = 0.02  # m: a walk ends this far inside the arrival radius (the played pelvis is judged, not the generated)
 BODY_GUIDED = (LOCOMOTION, "reach", "release")  # stages whose body BodyGuidance keeps out of furniture
 SEAT_HEIGHTS = {"sit_down": 0.6, "lie_down": 0.65}  # pelvis height (m) from which seat guidance holds fully
 GO_ON = ("sit_down", "lie_down", "stand_up", "get_up")  # stages that go on past p >= threshold until their rule holds
@@ -464,13 +466,14 @@ class RolloutEngine:
             last = state.joints[-1]
             if stage.kind == LOCOMOTION:
                 dist = float(np.linalg.norm(last[sk.PELVIS, :2] - stage.pelvis_goal))
-                arrive = s.arrive_m if stage.arrive_m is None else min(s.arrive_m, stage.arrive_m)
+                rule_m = s.arrive_m - ARRIVE_SLACK_M  # the strict rule's radius, less what the played body may differ
+                arrive = rule_m if stage.arrive_m is None else min(rule_m, stage.arrive_m)
                 res.arrive_m = s.arrive_m
                 if dist < best_dist - 0.02:
                     best_dist, best_k = dist, k
                 stalled = (float(np.linalg.norm(new10[-1, sk.PELVIS, :2] - new10[0, sk.PELVIS, :2])) < STALLED_M
                            or k - best_k >= 2)  # standing still, or 2 windows without getting closer
-                if dist < arrive or ((end or stalled) and dist < s.arrive_m):
+                if dist < arrive or ((end or stalled) and dist < rule_m):
                     res.success, res.reason = True, f"arrived ({dist:.2f} m from the goal)"
                     break
             elif stage.kind in ("reach", "release"):
