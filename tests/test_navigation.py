@@ -71,6 +71,18 @@ def test_subgoal_ignores_the_part_of_the_path_already_walked(blocked_room):
         assert remaining_length(point, path) < remaining_length(here, path)
 
 
+def test_steering_from_inside_the_clearance_band_follows_the_path(blocked_room):
+    """A walk along the table's side that cut in 0.15 m from it (inside the 0.25 m clearance band, off
+    the map) still steers along the path; tested from its own position no line was walkable, and the
+    goal pointed across the way, back and forth between the band and the path (office_02's walks)."""
+    nav = blocked_room
+    path = nav.shortest_path(np.array([0.75, -1.5]), np.array([0.75, 1.0]))
+    here = np.array([0.55, -0.5])
+    assert not nav.is_walkable(here)
+    way = steering_point(nav, here, path, 1.5, 0.8) - here
+    assert way[1] > 0.6 and abs(way[0]) < 0.3  # up the side of the table, not out to the path beside it
+
+
 def test_off_path_and_remaining_path():
     path = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0]])
     assert off_path(np.array([1.0, 0.3]), path) == pytest.approx(0.3)

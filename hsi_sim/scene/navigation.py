@@ -10,7 +10,8 @@ Paths: Dijkstra over the 8-connected walkable cells (``scipy.sparse.csgraph``; e
 centre distance), then shortened by keeping only the points where the straight line to the
 next kept point stops being walkable (string pulling). Sub-goals (the paper's locomotion
 goal): the farthest point of the path within ``lookahead`` metres whose straight segment from
-the character is walkable.
+the character (from the walkable cell nearest it, within ``SNAP_M``, when a cut corner has taken
+it inside the clearance band) is walkable.
 """
 
 from __future__ import annotations
@@ -23,6 +24,8 @@ from scipy.sparse import csgraph
 
 from hsi_sim.errors import UserError
 from hsi_sim.scene.occupancy import OccupancyGrid
+
+SNAP_M = 0.3  # m: a position off the map tests its way ahead from the walkable cell this near it
 
 
 @dataclass
@@ -147,15 +150,20 @@ class WalkableMap:
         """Farthest point of ``path`` (K, 2) within ``lookahead`` m of ``position`` that can be walked
         to in a straight line; the first path point after ``position`` when none can. Only the part
         of the path after the point nearest ``position`` counts (:func:`remaining_path`): what has
-        been walked is behind."""
+        been walked is behind. A ``position`` inside the clearance band (off the map by a corner cut)
+        is tested from the walkable cell nearest it (within ``SNAP_M``): from the position itself no
+        line is walkable, and the sub-goal would be the path's point beside it, across the way."""
         p = np.asarray(position, dtype=np.float64)[:2]
         dense = _densify(np.vstack([p, remaining_path(p, path)]), 0.5 * self.cell)
         d = np.linalg.norm(dense - p, axis=1)
         best = dense[min(1, len(dense) - 1)]
+        origin = p if self.is_walkable(p) else self.nearest_walkable(p, SNAP_M)
+        if origin is None:
+            return best
         for q, dq in zip(dense[1:], d[1:]):
             if dq > lookahead:
                 break
-            if self.line_walkable(p, q):
+            if self.line_walkable(origin, q):
                 best = q
         return best
 
