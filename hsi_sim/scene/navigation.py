@@ -26,6 +26,7 @@ from hsi_sim.errors import UserError
 from hsi_sim.scene.occupancy import OccupancyGrid
 
 SNAP_M = 0.3  # m: a position off the map tests its way ahead from the walkable cell this near it
+OFF_MAP_LOOKAHEAD_M = 0.6  # m: ... and its sub-goal is at most this far: back onto the map at a slant
 
 
 @dataclass
@@ -151,8 +152,9 @@ class WalkableMap:
         to in a straight line; the first path point after ``position`` when none can. Only the part
         of the path after the point nearest ``position`` counts (:func:`remaining_path`): what has
         been walked is behind. A ``position`` inside the clearance band (off the map by a corner cut)
-        is tested from the walkable cell nearest it (within ``SNAP_M``): from the position itself no
-        line is walkable, and the sub-goal would be the path's point beside it, across the way."""
+        is tested from the walkable cell nearest it (within ``SNAP_M``; from the position itself no
+        line is walkable, and the sub-goal was the path's point beside it, across the way), and looks
+        at most ``OFF_MAP_LOOKAHEAD_M`` ahead: the way back onto the map at a slant (pure pursuit)."""
         p = np.asarray(position, dtype=np.float64)[:2]
         dense = _densify(np.vstack([p, remaining_path(p, path)]), 0.5 * self.cell)
         d = np.linalg.norm(dense - p, axis=1)
@@ -160,6 +162,8 @@ class WalkableMap:
         origin = p if self.is_walkable(p) else self.nearest_walkable(p, SNAP_M)
         if origin is None:
             return best
+        if origin is not p:
+            lookahead = min(lookahead, OFF_MAP_LOOKAHEAD_M)
         for q, dq in zip(dense[1:], d[1:]):
             if dq > lookahead:
                 break
