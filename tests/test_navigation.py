@@ -80,7 +80,8 @@ def test_steering_from_inside_the_clearance_band_follows_the_path(blocked_room):
     here = np.array([0.55, -0.5])
     assert not nav.is_walkable(here)
     way = steering_point(nav, here, path, 1.5, 0.8) - here
-    assert way[1] > 0.6 and abs(way[0]) < 0.3  # up the side of the table, not out to the path beside it
+    assert way[0] > 0.0 and way[1] > 0.4  # back onto the map and on up the side of the table
+    assert np.degrees(np.arctan2(way[0], way[1])) < 60.0  # at a slant, not straight out to the path beside it
 
 
 def test_off_path_and_remaining_path():

@@ -26,7 +26,7 @@ from hsi_sim.errors import UserError
 from hsi_sim.scene.occupancy import OccupancyGrid
 
 SNAP_M = 0.3  # m: a position off the map tests its way ahead from the walkable cell this near it
-OFF_MAP_LOOKAHEAD_M = 0.6  # m: ... and its sub-goal is at most this far: back onto the map at a slant
+OFF_MAP_LOOKAHEAD_M = 0.3  # m: ... and its sub-goal is at most this far: back onto the map at a slant
 
 
 @dataclass
