@@ -204,13 +204,12 @@ def fit_skeleton(joints: np.ndarray, rest: np.ndarray, iterations: int = 12,
         corr = (n - target[:, None]) / np.maximum(n, 1e-9) * d
         out += np.matmul(_SHARE, corr)  # each joint: its edges' shifts, averaged
     offsets = out[..., _BONE_KIDS, :] - out[..., _BONE_PARENTS, :]  # the directions the exact pass keeps
-    groups = {b: (kids, _rotation_onto(rest[list(kids)] - rest[b], out[..., list(kids), :] - out[..., b, None, :]))
-              for b, kids in RIGID_GROUPS}
+    turns = {b: _rotation_onto(rest[list(kids)] - rest[b], out[..., list(kids), :] - out[..., b, None, :])
+             for b, kids in RIGID_GROUPS}  # each group's rotation from rest, before the pass moves its parent
     lengths = bone_lengths(rest)
     for k, (j, p) in enumerate(BONES):  # outwards from the pelvis
-        if p in groups:
-            kids, rot = groups[p]
-            out[..., j, :] = out[..., p, :] + np.einsum("...ij,j->...i", rot, rest[j] - rest[p])
+        if p in turns:
+            out[..., j, :] = out[..., p, :] + np.einsum("...ij,j->...i", turns[p], rest[j] - rest[p])
         else:
             d = offsets[..., k, :]
             out[..., j, :] = out[..., p, :] + lengths[k] * d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True),

@@ -17,9 +17,9 @@ sits or lies and the step needs its feet:
   CLEARLY_LEFT m to the left of the arrival heading;
 - put X on Y: carry to a cell 0.45-0.75 m from Y's place anchor (the one nearest COMFORT_Z m
   high), release put_down with hand_goal = the surface point nearest the spot, clipped to 0.7 of
-  the half extents and to PLACE_MARGIN_M inside where the rollout lets go, z = surface + the object's base offset + 2 mm (``SequenceBuilder.put_away``
-  without its jitter); carry X to Y = pick up when needed + put (a carry walk only, when Y has
-  no surface); touch X: reach "reach" to X's place anchor (or top) + 1 cm;
+  the half extents and to PLACE_MARGIN_M inside where the rollout lets go, z = surface + the
+  object's base offset + 2 mm (``SequenceBuilder.put_away`` without its jitter); carry X to Y =
+  pick up when needed + put (a carry walk only, when Y has no surface); touch X: reach "reach" to X's place anchor (or top) + 1 cm;
 - in-place actions with an object (drink, read, use the remote ...): pick the object up if it
   is not in hand, then hand_held (need_scene False); gestures: hand_held, need_scene False, after
   a walk to the nearest spot with GESTURE_CLEARANCE m of free floor when standing without one.

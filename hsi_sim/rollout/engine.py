@@ -146,10 +146,9 @@ class RolloutSettings:
     threads: int | None = 1  # torch intra-op threads (batch-1 windows: 1 thread 38 ms, 2 threads 72 ms measured)
     progress_cap: str | None = None  # a PROGRESS_CAPS table: sit / lie down's generator progress capped (issue 12)
     rigid_skeleton: bool = True  # the output's frames fitted to the policy's skeleton (skeleton.fit_skeleton):
-    # the output layer that keeps the bones and rigid groups (hands, chest, pelvis, head) of the training data, while
-    # the generator's history
-    # stays its own frames as sampled; not a guide (it reads no scene and no goal), so the model-alone rows
-    # keep it; False: the network's joints as sampled
+    # the output layer that keeps the bones and rigid groups (hands, chest, pelvis, head) of the training data,
+    # while the generator's history stays its own frames as sampled; not a guide (it reads no scene and no
+    # goal), so the model-alone rows keep it; False: the network's joints as sampled
 
     def without_guides(self) -> "RolloutSettings":
         """The same settings with every guide off: the model alone (turns on the spot still happen,
