@@ -501,14 +501,12 @@ class RolloutEngine:
     def _turn(self, state: RolloutState, stage: Stage, path: np.ndarray, res: StageResult, threshold: float) -> None:
         """Turn on the spot when the way to go is ``threshold`` rad or more off the heading, as the
         corpus does before its walks (their windows all start facing the path; the model alone
-        dithers with its goal behind it): windows with the corpus's turn text, the way's steering
-        point as their locomotion goal (the corpus's turns have none, so without it the model turns
-        whichever way: median 60° off alone, 10° with it) and ``guidance.TurnGuidance``, until facing
-        within ``TURNED`` (at most ``TURN_WINDOWS``); they count towards ``res`` (``res.turn_windows``)."""
+        dithers with its goal behind it): windows with the corpus's turn text and
+        ``guidance.TurnGuidance``, until facing within ``TURNED`` (at most ``TURN_WINDOWS``); they
+        count towards ``res`` (``res.turn_windows``)."""
         last = state.joints10[-1]
         pelvis = last[sk.PELVIS, :2]
-        way = steering_point(self.nav, pelvis, path, self.settings.lookahead_m, self.settings.speed_m)
-        ahead = way - pelvis
+        ahead = steering_point(self.nav, pelvis, path, self.settings.lookahead_m, self.settings.speed_m) - pelvis
         if float(np.linalg.norm(ahead)) < 0.1:
             return
         want = float(np.arctan2(ahead[1], ahead[0]))
@@ -519,7 +517,7 @@ class RolloutEngine:
         text = self.policy.text.encode([turn.text])[0]
         progress = 0
         for _ in range(TURN_WINDOWS):
-            new10, _p = self._window(state, turn, text, progress, way, heading_goal=want)
+            new10, _p = self._window(state, turn, text, progress, None, heading_goal=want)
             progress += (self.cfg.frames - self.cfg.history) * self.step
             fine = self._append(state, new10)
             self._objects(state, turn, fine, len(state.joints), res)
