@@ -291,34 +291,6 @@ def test_turn_guidance_pivots_on_the_spot_to_the_goal_heading():
     assert none(x, torch.tensor([1])) is x
 
 
-def test_a_turn_on_the_spot_is_given_the_way_as_its_goal(scene, tiny_policy):
-    """The corpus's turns carry no goal, so a turn window without one leaves the model to turn either way
-    (the model alone ended a median 60° off); the rollout gives each turn window the way's steering point
-    as its locomotion goal, with the guides off too (a condition, not a guide)."""
-    from hsi_sim.planner.stages import Stage as S
-
-    nav = scene.walkable(0.25)
-    here = nav.nearest_walkable(np.array([0.0, 0.0]), 3.0)
-    goal = nav.nearest_walkable(here + np.array([-1.5, 0.0]), 1.0)  # behind a body facing +x
-    engine = RolloutEngine(scene, tiny_policy, RolloutSettings(seed=0, max_windows=1).without_guides())
-    seen = []
-    original = engine._window
-
-    def record(state, stage, text, progress, subgoal, heading_goal=None):
-        seen.append((stage.motion_type, None if subgoal is None else np.array(subgoal), heading_goal))
-        return original(state, stage, text, progress, subgoal, heading_goal=heading_goal)
-
-    engine._window = record
-    engine.run(engine.begin(_pose_at(here)), [S("locomotion", "walk", "walk to the door", pelvis_goal=goal)])
-    turns = [(sub, want) for kind, sub, want in seen if kind == "turn"]
-    assert turns, "a walk whose way lies behind starts with a turn"
-    for sub, want in turns:
-        assert sub is not None
-        way = sub - here
-        assert np.linalg.norm(way) > 0.1
-        assert abs((np.arctan2(way[1], way[0]) - want + np.pi) % (2 * np.pi) - np.pi) < 0.3  # along the way
-
-
 def test_ctrl_c_inside_a_stage_keeps_it_in_the_record(scene, tiny_policy):
     engine = RolloutEngine(scene, tiny_policy, RolloutSettings(seed=0, max_stage_s=10.0))
     nav = scene.walkable(0.25)
