@@ -65,6 +65,26 @@ def test_stat_interval():
     assert tables.stat([])["mean"] is None
 
 
+def test_heavy_tailed_columns_carry_their_median():
+    """One run that stays in a wall outweighs all others in Table 1's Pene_mean mean; Table 2's time used
+    has runs that never come within 0.20 m (None): both tables give the median beside the mean."""
+    from hsi_sim.eval import tables
+
+    def loco(pene):
+        return {"suite": "locomotion", "row": "ours", "pene_scene": 0.001, "pene_mean": pene, "pene_max": pene,
+                "foot_sliding_cm": 0.1, "arrived": True}
+
+    t = tables.locomotion([loco(x) for x in (0.05, 0.1, 0.2, 400.0)])
+    assert t["ours"]["pene_mean"]["mean"] > 100 and t["ours"]["median_pene_mean"] == pytest.approx(0.15)
+
+    def reach(time_s):
+        return {"suite": "reaching", "row": "model_alone", "error_m": 0.05, "time_s": time_s, "success": True,
+                "last_frame_error_m": 0.5, "closest_m": 0.03, "walked": True}
+
+    r = tables.reaching([reach(x) for x in (1.0, 2.0, 30.0, None)])
+    assert r["model_alone"]["median_time_s"] == pytest.approx(2.0) and r["model_alone"]["time_s"]["mean"] == pytest.approx(11.0)
+
+
 def test_fid_and_r_precision_separate_what_differs():
     rng = np.random.default_rng(0)
     a, b = rng.normal(size=(400, 8)), rng.normal(size=(400, 8))

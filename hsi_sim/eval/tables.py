@@ -44,6 +44,7 @@ def locomotion(records: list[dict]) -> dict:
     for row in ROWS["locomotion"]:
         rs, bad = _rows(records, row)
         out[row] = {"pene_scene_pct": stat([100 * r["pene_scene"] for r in rs]), "pene_mean": stat([r["pene_mean"] for r in rs]),
+                    "median_pene_mean": _median([r["pene_mean"] for r in rs]),
                     "pene_max": stat([r["pene_max"] for r in rs]), "foot_sliding_cm": stat([r["foot_sliding_cm"] for r in rs]),
                     "arrived": stat([float(r["arrived"]) for r in rs] + [0.0] * len(bad)), "trials": len(rs) + len(bad),
                     "crashed": len(bad)}
@@ -56,7 +57,7 @@ def reaching(records: list[dict]) -> dict:
     for row in ROWS["reaching"]:
         rs, bad = _rows(records, row)
         out[row] = {"error_m": stat([r["error_m"] for r in rs]), "median_error_m": _median([r["error_m"] for r in rs]),
-                    "time_s": stat([r["time_s"] for r in rs]),
+                    "time_s": stat([r["time_s"] for r in rs]), "median_time_s": _median([r["time_s"] for r in rs]),
                     "success": stat([float(r["success"]) for r in rs] + [0.0] * len(bad)),
                     "reached": stat([float(r["time_s"] is not None) for r in rs] + [0.0] * len(bad)),
                     "last_frame_error_m": stat([r["last_frame_error_m"] for r in rs]),
@@ -116,6 +117,10 @@ def _f(s: dict | None, digits: int = 3, scale: float = 1.0) -> str:
     return f"{s['mean'] * scale:.{digits}f} ± {s['ci95'] * scale:.{digits}f}"
 
 
+def _num(value: float | None, digits: int = 3) -> str:
+    return "—" if value is None else f"{value:.{digits}f}"
+
+
 def markdown(results: dict) -> str:
     """results.json -> results.md."""
     lines = [f"# Evaluation: {results['policy']}", "",
@@ -128,11 +133,15 @@ def markdown(results: dict) -> str:
     if "locomotion" in results:
         t = results["locomotion"]
         lines += ["## Table 1: locomotion (blocked start/goal pairs ≥ 2 m apart)", "",
-                  "| row | n | Pene%scene | Pene_mean | Pene_max | foot sliding (cm) | arrived ≤ 0.5 m |", "|---|---|---|---|---|---|---|"]
+                  "Pene_mean's runs are heavy-tailed (a walk that stays in a wall for a second outweighs all others): "
+                  "its median is beside it.", "",
+                  "| row | n | Pene%scene | Pene_mean | median Pene_mean | Pene_max | foot sliding (cm) | arrived ≤ 0.5 m |",
+                  "|---|---|---|---|---|---|---|---|"]
         for row, what in ROWS["locomotion"].items():
             r = t[row]
             lines.append(f"| {row}: {what} | {r['trials']} | {_f(r['pene_scene_pct'], 3)} | {_f(r['pene_mean'])} | "
-                         f"{_f(r['pene_max'])} | {_f(r['foot_sliding_cm'])} | {_f(r['arrived'], 2)} |")
+                         f"{_num(r.get('median_pene_mean'))} | {_f(r['pene_max'])} | {_f(r['foot_sliding_cm'])} | "
+                         f"{_f(r['arrived'], 2)} |")
         lines += _skip_lines(t["skipped"])
     if "reaching" in results:
         t = results["reaching"]
@@ -147,12 +156,13 @@ def markdown(results: dict) -> str:
                   "the corpus's reach stages go on "
                   "to stand back up, so the stage's last frame is after the withdrawal — its error is the column "
                   "before last); time = first within 0.20 m; success = error ≤ 0.06 m.", "",
-                  "| row | n | error (m) | median error | time used (s) | success | within 0.20 m | error at the stage's last frame | closest approach | walk arrived |",
-                  "|---|---|---|---|---|---|---|---|---|---|"]
+                  "| row | n | error (m) | median error | time used (s) | median time | success | within 0.20 m | "
+                  "error at the stage's last frame | closest approach | walk arrived |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|"]
         for row, what in ROWS["reaching"].items():
             r = t[row]
-            med = "—" if r["median_error_m"] is None else f"{r['median_error_m']:.3f}"
-            lines.append(f"| {row}: {what} | {r['trials']} | {_f(r['error_m'])} | {med} | {_f(r['time_s'], 2)} | "
+            lines.append(f"| {row}: {what} | {r['trials']} | {_f(r['error_m'])} | {_num(r['median_error_m'])} | "
+                         f"{_f(r['time_s'], 2)} | {_num(r.get('median_time_s'), 2)} | "
                          f"{_f(r['success'], 2)} | {_f(r['reached'], 2)} | {_f(r['last_frame_error_m'])} | {_f(r['closest_m'])} | "
                          f"{_f(r['walked'], 2)} |")
         lines += _skip_lines(t["skipped"])
