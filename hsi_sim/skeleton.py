@@ -14,6 +14,9 @@ Canonical frame of a window: origin at the first frame's pelvis projected to the
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial.transform import Rotation
+
+from hsi_sim.rotations import wahba
 
 NAMES: tuple[str, ...] = (
     "pelvis", "left_hip", "right_hip", "spine1", "left_knee", "right_knee", "spine2",
@@ -171,16 +174,6 @@ def edge_lengths(joints: np.ndarray) -> np.ndarray:
     return np.linalg.norm(j[..., _EDGE_A, :] - j[..., _EDGE_B, :], axis=-1)
 
 
-def _rotation_onto(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
-    """Rotations (..., 3, 3) R minimizing sum_k |R src_k - dst_k|^2 for vectors src, dst (..., K, 3)
-    (broadcast; Kabsch: the SVD of the cross-covariance, with the reflection removed)."""
-    u, _, vt = np.linalg.svd(np.einsum("...ki,...kj->...ij", src, dst))
-    d = np.sign(np.linalg.det(np.swapaxes(vt, -1, -2) @ np.swapaxes(u, -1, -2)))
-    fix = np.ones(d.shape + (3,))
-    fix[..., 2] = np.where(d == 0, 1.0, d)
-    return np.swapaxes(vt, -1, -2) @ (fix[..., :, None] * np.swapaxes(u, -1, -2))
-
-
 def fit_skeleton(joints: np.ndarray, rest: np.ndarray, iterations: int = 12,
                  keep_feet_height: bool = True) -> np.ndarray:
     """Poses (..., 28, 3) moved onto the skeleton of the pose ``rest`` (28, 3), moving each joint little:
@@ -191,7 +184,7 @@ def fit_skeleton(joints: np.ndarray, rest: np.ndarray, iterations: int = 12,
     to FIT_MOBILITY, each joint's shifts averaged over its edges), then one exact pass from the pelvis
     outwards (little is left to move after the rounds): a single child along its bone's direction at the
     bone's length; a rigid group's children at the rest offsets turned by the rotation that best maps
-    them onto the group's current offsets (Kabsch). With ``keep_feet_height`` each pose is then shifted
+    them onto the group's current offsets (``rotations.wahba``). With ``keep_feet_height`` each pose is then shifted
     vertically so that its lowest foot joint (ankles, toes) is as high as before: legs that come out
     short would otherwise be lengthened into the floor. A pose already of this skeleton is returned
     unchanged."""
@@ -204,7 +197,7 @@ def fit_skeleton(joints: np.ndarray, rest: np.ndarray, iterations: int = 12,
         corr = (n - target[:, None]) / np.maximum(n, 1e-9) * d
         out += np.matmul(_SHARE, corr)  # each joint: its edges' shifts, averaged
     offsets = out[..., _BONE_KIDS, :] - out[..., _BONE_PARENTS, :]  # the directions the exact pass keeps
-    turns = {b: _rotation_onto(rest[list(kids)] - rest[b], out[..., list(kids), :] - out[..., b, None, :])
+    turns = {b: wahba(rest[list(kids)] - rest[b], out[..., list(kids), :] - out[..., b, None, :], np.ones(len(kids)))
              for b, kids in RIGID_GROUPS}  # each group's rotation from rest, before the pass moves its parent
     lengths = bone_lengths(rest)
     for k, (j, p) in enumerate(BONES):  # outwards from the pelvis
@@ -228,25 +221,24 @@ def blend_poses(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
     turns as one: its offsets are the blend of a's and of b's turned back by the group's rotation R from
     a to b, turned by R^w. Built outwards from the pelvis. Unlike blending joint positions, a bone that
     turns keeps its length (a 30° turn would shorten a 0.25 m forearm by 9 mm halfway), and a hand
-    keeps its shape."""
-    from scipy.spatial.transform import Rotation
-
-    shape = np.broadcast_shapes(np.shape(a), np.shape(b), np.shape(w))
-    a, b = np.broadcast_to(np.asarray(a, np.float64), shape), np.broadcast_to(np.asarray(b, np.float64), shape)
+    keeps its shape. Several weights per pair (``a``, ``b`` (N, 1, 28, 3), ``w`` (1, S, 1, 1)) fit each
+    group's rotation once per pair."""
+    pair = np.broadcast_shapes(np.shape(a), np.shape(b))
+    a, b = np.broadcast_to(np.asarray(a, np.float64), pair), np.broadcast_to(np.asarray(b, np.float64), pair)
     w = np.asarray(w, np.float64)
-    out = ((1 - w) * a + w * b).copy()
+    out = (1 - w) * a + w * b
     kids, parents = _BONE_KIDS, _BONE_PARENTS
     da, db = a[..., kids, :] - a[..., parents, :], b[..., kids, :] - b[..., parents, :]
     la, lb = np.linalg.norm(da, axis=-1, keepdims=True), np.linalg.norm(db, axis=-1, keepdims=True)
     d = (1 - w) * da / np.maximum(la, 1e-9) + w * db / np.maximum(lb, 1e-9)
     bone = ((1 - w) * la + w * lb) * d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-9)
     groups = {}
-    ww = np.broadcast_to(w[..., 0], shape[:-1])[..., :1]  # (..., 1)
-    for p, group in RIGID_GROUPS:
+    for p, group in RIGID_GROUPS:  # each pair's rotation once, however many weights share it
         ga, gb = a[..., group, :] - a[..., p, None, :], b[..., group, :] - b[..., p, None, :]
-        rot = _rotation_onto(ga, gb)
-        turn = Rotation.from_matrix(rot.reshape(-1, 3, 3)).as_rotvec().reshape(rot.shape[:-1]) * ww
-        part = Rotation.from_rotvec(turn.reshape(-1, 3)).as_matrix().reshape(rot.shape)
+        rot = wahba(ga, gb, np.ones(len(group)))
+        log = Rotation.from_matrix(rot.reshape(-1, 3, 3)).as_rotvec().reshape(rot.shape[:-1])
+        turn = log * w[..., 0]  # (..., 3)
+        part = Rotation.from_rotvec(turn.reshape(-1, 3)).as_matrix().reshape(turn.shape + (3,))
         mixed = (1 - w) * ga + w * np.einsum("...ji,...kj->...ki", rot, gb)  # b's offsets turned back onto a
         groups.update({j: off for j, off in zip(group, np.moveaxis(np.einsum("...ij,...kj->...ki", part, mixed), -2, 0))})
     for k, (j, p) in enumerate(BONES):  # outwards from the pelvis

@@ -70,9 +70,7 @@ def reach_end(finger: np.ndarray, body: np.ndarray, fps: float) -> int:
     finger, body = np.asarray(finger, np.float64), np.asarray(body, np.float64)
     rel = finger.copy()
     rel[:, :2] -= body[:, sk.PELVIS, :2]
-    h = sk.heading(body)
-    c, s = np.cos(h), np.sin(h)
-    rel[:, 0], rel[:, 1] = c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]
+    rel = np.einsum("tij,tj->ti", sk.yaw_matrix(-sk.heading(body)), rel)
     out = np.linalg.norm(rel - rel[0], axis=1)
     speed = np.r_[np.inf, np.linalg.norm(np.diff(finger, axis=0), axis=1) * fps]
     still = np.flatnonzero(speed < HOLD_SPEED)

@@ -397,10 +397,8 @@ class RolloutEngine:
         frames (K, 28, 3)."""
         emitted = sk.fit_skeleton(new10, self.skeleton) if self.settings.rigid_skeleton else new10
         knots = np.concatenate([state.joints[-1][None], emitted])
-        s = np.arange(1, self.step * (len(knots) - 1) + 1) / self.step
-        lo = np.minimum(np.floor(s).astype(int), len(knots) - 2)
-        w = (s - lo)[:, None, None]
-        fine = sk.blend_poses(knots[lo], knots[lo + 1], w)
+        w = (np.arange(1, self.step + 1) / self.step)[None, :, None, None]  # each pair: 1/3, 2/3, then the knot
+        fine = sk.blend_poses(knots[:-1, None], knots[1:, None], w).reshape(-1, sk.NUM_JOINTS, 3)
         state.joints10.extend(new10)
         return fine
 

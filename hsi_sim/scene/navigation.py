@@ -159,11 +159,13 @@ class WalkableMap:
         dense = _densify(np.vstack([p, remaining_path(p, path)]), 0.5 * self.cell)
         d = np.linalg.norm(dense - p, axis=1)
         best = dense[min(1, len(dense) - 1)]
-        origin = p if self.is_walkable(p) else self.nearest_walkable(p, SNAP_M)
-        if origin is None:
-            return best
-        if origin is not p:
-            lookahead = min(lookahead, OFF_MAP_LOOKAHEAD_M)
+        if not self.is_walkable(p):
+            p_on_map = self.nearest_walkable(p, SNAP_M)
+            if p_on_map is None:
+                return best
+            origin, lookahead = p_on_map, min(lookahead, OFF_MAP_LOOKAHEAD_M)
+        else:
+            origin = p
         for q, dq in zip(dense[1:], d[1:]):
             if dq > lookahead:
                 break
