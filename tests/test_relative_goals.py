@@ -57,10 +57,13 @@ def test_facing_goal_is_the_key_frame_facing_in_the_window_frame():
     corpus = SimpleNamespace(sequences=[SimpleNamespace(joints=joints)], segments=[
         Segment(0, 0, 20, "scene_interaction", "sit_down", ["sit on the chair"], key_frame=15),
         Segment(0, 20, 30, "scene_interaction", "lie_down", ["lie on the bed"], key_frame=25),
-        Segment(0, 0, 10, "locomotion", "walk", ["walk"], key_frame=5, pelvis_goal=[0.0, 0.0])])
+        Segment(0, 0, 10, "locomotion", "walk", ["walk"], key_frame=5, pelvis_goal=[0.0, 0.0]),
+        Segment(0, 5, 20, "locomotion", "turn", ["turn on the spot"], key_frame=19)])
     np.testing.assert_allclose(facing_goal(corpus, corpus.segments[0], 0.2), [np.cos(0.5), np.sin(0.5)], atol=1e-9)
     np.testing.assert_allclose(facing_goal(corpus, corpus.segments[1], 0.0), [np.cos(-2.0), np.sin(-2.0)], atol=1e-9)
     assert facing_goal(corpus, corpus.segments[2], 0.0) is None
+    # a turn on the spot: the heading it ends in (its key frame, the last), as the rollout's turns are given the way
+    np.testing.assert_allclose(facing_goal(corpus, corpus.segments[3], 0.0), [np.cos(0.7), np.sin(0.7)], atol=1e-9)
     # windows: (sequence, start, segment); the window frame's yaw is the heading at its start frame
     goals, has = facing_goals(corpus, np.array([[0, 0, 0], [0, 12, 0], [0, 0, 2]]))
     assert has.tolist() == [True, True, False]

@@ -24,6 +24,7 @@ from hsi_sim.rollout.finish import finish
 from hsi_sim.rollout.objects import ObjectTracker, lift_clear
 from hsi_sim.rollout.policy import Policy
 from hsi_sim.scene import load_scene
+from hsi_sim.scene.navigation import steering_point
 from hsi_sim.vocabulary.grasp import hand_transform
 
 SCENE = "living_room_01"
@@ -397,6 +398,55 @@ def test_stage_routes_sample_each_kind_from_its_generator(scene, tmp_path, monke
     assert route_stage(own, "locomotion", None) is None
     assert not (own / "policy.json").exists() and not (own / "stages" / "locomotion").exists()
     assert load_policy(own).stage_generators == {}
+
+
+def test_turns_route_apart_from_walks_and_carry_the_way_as_their_facing_goal(scene, tmp_path, monkeypatch):
+    """A motion type's route overrides its stage kind's: with walks routed to another generator and
+    turns (``--stage turn --generator own``, written "." in ``policy.json``) to the folder's own, a
+    walk whose way lies behind turns on the spot with windows of the folder's own generator, each
+    given the way ahead's direction as its facing goal (cos, sin in the window's frame, as the
+    corpus's turns carry the heading they end in), and walks on with the walker's; ``inherit``
+    hands turns back to the walks' generator."""
+    from hsi_sim.model.checkpoint import read_routes
+    from hsi_sim.rollout.policy import load_policy, route_stage
+
+    own, walker = _tiny_folder(tmp_path / "own", 0), _tiny_folder(tmp_path / "walker", 1)
+    route_stage(own, "locomotion", walker)
+    route_stage(own, "turn", None)
+    assert json.loads((own / "policy.json").read_text())["stage_generators"]["turn"] == "."
+    assert read_routes(own)["turn"] == own
+    policy = load_policy(own, guide_steps=1)
+    assert policy.generator_for("locomotion", "turn") is policy.generator
+    assert policy.generator_for("locomotion", "walk") is policy.generator_for("locomotion") is not policy.generator
+    assert len(policy.generators) == 2
+
+    calls = []
+    for name, g in (("own", policy.generator), ("walker", policy.generator_for("locomotion"))):
+        real = g.sample
+        monkeypatch.setattr(g, "sample", lambda *a, _n=name, _r=real, **k: calls.append(
+            (_n, a[4], bool(a[1]["has_facing_goal"][0]), a[1]["facing_goal"][0].numpy().copy())) or _r(*a, **k))
+    engine = RolloutEngine(scene, policy, RolloutSettings(seed=0, max_windows=2))
+    nav = scene.walkable(0.25)
+    here = nav.nearest_walkable(np.array([0.0, 0.0]), 3.0)
+    goal = nav.nearest_walkable(here + np.array([1.5, 0.0]), 3.0)
+    state = engine.begin(_pose_at(here, np.pi))  # facing away from the goal
+    res = engine.run_stage(state, Stage("locomotion", "walk", "walk to the door", pelvis_goal=goal))
+    assert res.turn_windows >= 1
+    turns, walks = calls[:res.turn_windows], calls[res.turn_windows:]
+    assert all(n == "own" and has for n, _k, has, _f in turns)
+    assert walks and all(n == "walker" and not has for n, _k, has, _f in walks)
+    first = turns[0][3]
+    hist = np.stack(state.joints10[:engine.cfg.history])  # the first turn window's history: the start pose
+    yaw = float(sk.canonical_transform(hist[None])[1][0])
+    pelvis = hist[-1, sk.PELVIS, :2]
+    path = nav.shortest_path(pelvis, goal, snap=0.6)
+    ahead = steering_point(nav, pelvis, path, engine.settings.lookahead_m, engine.settings.speed_m) - pelvis
+    psi = np.arctan2(ahead[1], ahead[0]) - yaw
+    assert first == pytest.approx([np.cos(psi), np.sin(psi)], abs=1e-5)
+    assert abs(np.arctan2(first[1], first[0])) > np.deg2rad(45)  # the way lies behind the first window's frame
+
+    route_stage(own, "turn", None, inherit=True)
+    assert "turn" not in read_routes(own)
 
 
 def test_stage_routes_refuse_mismatched_layouts_and_outside_folders(tmp_path):

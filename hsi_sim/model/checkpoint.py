@@ -24,7 +24,7 @@ from safetensors.torch import load_file, save_file
 
 from hsi_sim.errors import UserError
 from hsi_sim.model.config import GeneratorConfig, SchedulerConfig, from_dict, to_dict
-from hsi_sim.vocabulary.stages import STAGES
+from hsi_sim.vocabulary.stages import STAGES, routable
 
 FORMAT_VERSION = 1
 KINDS = {"generator": GeneratorConfig, "scheduler": SchedulerConfig}
@@ -153,8 +153,9 @@ def load_network(folder: str | os.PathLike, kind: str, build) -> tuple[torch.nn.
 
 
 def read_routes(folder: str | os.PathLike) -> dict[str, Path]:
-    """``policy.json``'s stage routes of ``folder``: stage kind -> generator folder (inside ``folder``);
-    {} without the file. A route to an unknown kind or outside the folder is a UserError."""
+    """``policy.json``'s generator routes of ``folder``: stage kind or motion type -> generator folder
+    (inside ``folder``; "." is the folder's own generator, for a motion type whose stage kind is routed
+    elsewhere); {} without the file. A route of an unknown key or outside the folder is a UserError."""
     folder = Path(folder)
     path = folder / ROUTES
     if not path.is_file():
@@ -162,17 +163,17 @@ def read_routes(folder: str | os.PathLike) -> dict[str, Path]:
     try:
         routes = json.loads(path.read_text()).get("stage_generators", {})
         if not isinstance(routes, dict) or not all(isinstance(v, str) for v in routes.values()):
-            raise ValueError("stage_generators must map stage kinds to folder names")
+            raise ValueError("stage_generators must map stage kinds or motion types to folder names")
     except (OSError, ValueError, AttributeError) as e:
         raise UserError(f"{path} is damaged ({e}); write it again with `hsi-sim policy route`") from None
     out = {}
     for kind, sub in routes.items():
-        if kind not in STAGES:
-            raise UserError(f"{path} routes {kind!r}, which is not a stage kind ({', '.join(STAGES)}); "
-                            "fix or remove it")
+        if not routable(kind):
+            raise UserError(f"{path} routes {kind!r}, which is neither a stage kind ({', '.join(STAGES)}) nor a "
+                            "motion type; fix or remove it")
         target = (folder / sub).resolve()
         if not target.is_relative_to(folder.resolve()):
             raise UserError(f"{path} routes {kind} to {sub!r}, outside the policy folder; a policy folder must hold "
                             "its generators (use `hsi-sim policy route`, which copies them in)")
-        out[kind] = folder / sub
+        out[kind] = folder / sub if sub != "." else folder
     return out

@@ -325,9 +325,9 @@ class RolloutEngine:
         voxels = as_channels(self.voxelizer.dual(origin[:2], yaw, stage.kind, goal_xy, self.data)).astype(np.float32)
         cond = single_conditions(text, self.model_progress(stage, progress), voxels, STAGES.index(stage.kind), hand,
                                  has_hand, pelvis, has_pelvis, stage.need_scene and self.settings.scene_token,
-                                 self._facing_input(stage, yaw))
+                                 self._facing_input(stage, yaw, heading_goal))
         t1 = time.perf_counter()
-        generator = self.policy.generator_for(stage.kind)
+        generator = self.policy.generator_for(stage.kind, stage.motion_type)
         guides = self._guides[id(generator)]
         reach = None
         if guides.reach is not None and stage.kind in ("reach", "release") and stage.hand_goal is not None:
@@ -358,13 +358,17 @@ class RolloutEngine:
         new = sk.from_frame(window[None], origin[None], np.array([yaw]))[0, self.cfg.history:]
         return new, p
 
-    def _facing_input(self, stage: Stage, yaw: float) -> np.ndarray | None:
-        """The facing goal (cos, sin) in the window's frame: the anchor's facing for the motion types of
-        ``FACING_GOALS`` (seated: the seat's front; lying: the bed's pelvis→head axis), else None."""
-        anchor = self._anchors.get(stage.anchor_site or "")
-        if stage.motion_type not in FACING_GOALS or anchor is None:
+    def _facing_input(self, stage: Stage, yaw: float, heading_goal: float | None = None) -> np.ndarray | None:
+        """The facing goal (cos, sin) in the window's frame for the motion types of ``FACING_GOALS``: the
+        anchor's facing (seated: the seat's front; lying: the bed's pelvis→head axis), or for a turn on
+        the spot ``heading_goal`` (rad, world: the way ahead's direction); else None."""
+        if stage.motion_type not in FACING_GOALS:
             return None
-        psi = float(anchor.facing) - yaw
+        anchor = self._anchors.get(stage.anchor_site or "")
+        want = float(anchor.facing) if anchor is not None else heading_goal
+        if want is None:
+            return None
+        psi = want - yaw
         return np.array([np.cos(psi), np.sin(psi)])
 
     def model_progress(self, stage: Stage, progress: int) -> int:

@@ -5,9 +5,10 @@ must share the text encoder and the window length; a folder without a scheduler 
 with stages ended by their goals and the length guard only.
 
 A folder may also route stage kinds to generators of their own (``policy.json``:
-``{"stage_generators": {"locomotion": "stages/locomotion"}}``, each a sub-folder with
-``generator.*``): the rollout samples a window of that kind from that generator and every other
-window from the folder's own. All must share the window layout (frames, history, fps, joints) and
+``{"stage_generators": {"locomotion": "stages/locomotion", "turn": "."}}``, each a sub-folder with
+``generator.*``, "." the folder's own): the rollout samples a window of that kind from that generator
+and every other window from the folder's own. A motion type's route overrides its stage kind's (above:
+walks from ``stages/locomotion``, turns on the spot from the folder's own generator). All must share the window layout (frames, history, fps, joints) and
 the text encoder, since each one's history is the other's output. :func:`route_stage` writes a route."""
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ from hsi_sim.model.checkpoint import ROUTES, atomic_write_text, load_network, re
 from hsi_sim.model.generator import MotionGenerator
 from hsi_sim.model.stage_scheduler import StageScheduler
 from hsi_sim.model.text import TextEncoder, text_encoder
-from hsi_sim.vocabulary.stages import STAGES
+from hsi_sim.vocabulary.stages import STAGES, routable
 
 DEFAULT_POLICY = "default"
 GENERATOR_FILES = ("generator.json", "generator.safetensors")
@@ -43,11 +44,14 @@ class Policy:
     scheduler_stats: dict | None
     text: TextEncoder
     start_pose: np.ndarray  # (28, 3) canonical standing pose the rollout starts from
-    #: stage kind -> the generator its windows come from (``policy.json``); other kinds: ``generator``
+    #: stage kind or motion type -> the generator its windows come from (``policy.json``); others: ``generator``
     stage_generators: dict[str, MotionGenerator] = field(default_factory=dict)
 
-    def generator_for(self, stage_kind: str) -> MotionGenerator:
-        """The generator that samples windows of ``stage_kind``."""
+    def generator_for(self, stage_kind: str, motion_type: str | None = None) -> MotionGenerator:
+        """The generator that samples windows of ``stage_kind``: the motion type's route first (a turn on
+        the spot routed apart from the walks), then the stage kind's, else the folder's own."""
+        if motion_type is not None and motion_type in self.stage_generators:
+            return self.stage_generators[motion_type]
         return self.stage_generators.get(stage_kind, self.generator)
 
     @property
@@ -83,17 +87,24 @@ def resolve_policy(name_or_path: str | os.PathLike | None) -> Path:
     return p
 
 
-def route_stage(folder: str | os.PathLike, stage_kind: str, source: str | os.PathLike | None) -> Path | None:
-    """Route ``stage_kind`` windows of the policy in ``folder`` to the generator of the policy folder
-    ``source`` (its ``generator.*`` copied into ``folder/stages/KIND``), or back to the folder's own
-    generator (``source`` None). Checks the layouts match; writes ``policy.json`` atomically."""
+def route_stage(folder: str | os.PathLike, stage_kind: str, source: str | os.PathLike | None,
+                inherit: bool = False) -> Path | None:
+    """Route the windows of ``stage_kind`` (a stage kind, or a motion type: its route overrides its stage
+    kind's) of the policy in ``folder`` to the generator of the policy folder ``source`` (its
+    ``generator.*`` copied into ``folder/stages/KEY``), or to the folder's own generator (``source``
+    None: a stage kind's route is removed, a motion type's is written as "."; ``inherit``: a motion
+    type's route is removed, so it follows its stage kind's). Checks the layouts match; writes
+    ``policy.json`` atomically."""
     folder = resolve_policy(folder)
-    if stage_kind not in STAGES:
-        raise UserError(f"{stage_kind!r} is not a stage kind; choose one of {', '.join(STAGES)}")
-    routes = {k: str(v.relative_to(folder)) for k, v in read_routes(folder).items()}
+    if not routable(stage_kind):
+        raise UserError(f"{stage_kind!r} is not a stage kind ({', '.join(STAGES)}) or a motion type; choose one of "
+                        "those")
+    routes = {k: (str(v.relative_to(folder)) if v != folder else ".") for k, v in read_routes(folder).items()}
     target = folder / "stages" / stage_kind
     if source is None:
         routes.pop(stage_kind, None)
+        if stage_kind not in STAGES and not inherit:
+            routes[stage_kind] = "."
         if target.is_dir():
             shutil.rmtree(target)
     else:
@@ -133,6 +144,9 @@ def load_policy(name_or_path: str | os.PathLike | None = None, sampler: str | No
     generator = load(folder)
     stage_generators = {}
     for kind, sub in read_routes(folder).items():
+        if sub == folder:
+            stage_generators[kind] = generator  # "." : the folder's own, the same object (its guides once)
+            continue
         if not (sub / "generator.json").is_file():
             raise UserError(f"{folder / ROUTES} routes {kind} windows to {sub}, which holds no generator.json; "
                             "route it again with `hsi-sim policy route`")

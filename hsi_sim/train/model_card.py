@@ -50,11 +50,13 @@ def write_model_card(folder: str | Path) -> Path:
         path = folder / f"{kind}.json"
         if path.is_file():
             routed = kind == "generator" and routes
-            title = f"{kind} (the windows of every stage kind not routed below)" if routed else kind
+            own = [k for k, sub in routes.items() if sub == folder]
+            title = (f"{kind} (the windows of every stage kind not routed below"
+                     f"{''.join(f'; and {k} windows' for k in own)})" if routed else kind)
             lines += _section(title, json.loads(path.read_text()))
     for stage_kind, sub in routes.items():  # generators of their own for some stage kinds
         path = sub / "generator.json"
-        if path.is_file():
+        if sub != folder and path.is_file():
             lines += _section(f"generator for {stage_kind} windows (`{sub.relative_to(folder)}`)",
                               json.loads(path.read_text()))
             if (sub / "SOURCE").is_file():
