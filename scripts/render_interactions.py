@@ -94,6 +94,11 @@ def demos(rng: np.random.Generator) -> list[tuple[str, Callable[[], MotionPiece]
         return ia.lie_down(s, np.array([BED[0] + 0.1, BED[1], 0.65]), math.pi, 0.55, rng)
 
     @once
+    def lie_short() -> MotionPiece:  # the legs' room of a two-seat sofa, whose arm is 0.8 m from the anchor
+        s = standing(BED[0] + 0.2, BED[1] - 1.3, 1.6)
+        return ia.lie_down(s, np.array([BED[0] + 0.1, BED[1], 0.65]), math.pi, 0.55, rng, room=0.8)
+
+    @once
     def pick() -> MotionPiece:
         cup = np.array([0.5, 0.9, 0.05, 1.0, 0.0, 0.0, 0.0])
         return ia.pick_up(standing(0.0, 0.3, 0.6), cup, cup[:3] + [0.0, 0.0, 0.02], "right", rng, "cup")
@@ -122,7 +127,10 @@ def demos(rng: np.random.Generator) -> list[tuple[str, Callable[[], MotionPiece]
     out = [("sit_down chair 0.45", sit, 90.0), ("stand_up chair", lambda: ia.stand_up(sit().joints[-1], rng), 90.0),
            ("sit_down stool 0.72", stool, 90.0), ("stand_up stool", lambda: ia.stand_up(stool().joints[-1], rng), 90.0),
            ("lie_down bed 0.55", lie, 60.0),
-           ("get_up bed", lambda: ia.get_up(lie().joints[-1], 0.55, rng, toward=BED + [0.2, -1.3]), 60.0)]
+           ("get_up bed", lambda: ia.get_up(lie().joints[-1], 0.55, rng, toward=BED + [0.2, -1.3]), 60.0),
+           ("lie_down 0.8 m of room", lie_short, 60.0),
+           ("get_up 0.8 m of room", lambda: ia.get_up(lie_short().joints[-1], 0.55, rng, toward=BED + [0.2, -1.3],
+                                                      room=0.8), 60.0)]
     for h in (0.1, 0.75, 1.4):
         out.append((f"reach {h} m", partial(ia.reach, standing(0.0, 0.0, 0.0), np.array([0.45, -0.2, h]), "right",
                                             rng), 80.0))

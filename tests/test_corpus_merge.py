@@ -53,6 +53,27 @@ def test_merge_concatenates_sequences_segments_and_arrays(tmp_path):
     assert not list((tmp_path / "ab").glob(".*partial*"))
 
 
+def test_merge_cuts_each_sequence_before_what_an_older_synthesizer_made_wrong(tmp_path):
+    """``cut_before="sit_down@sofa"``: a sequence ends where its first sofa sit starts (that segment
+    and the later ones go, its objects' poses cut alike); one on a chair keeps all; one cut shorter
+    than MIN_FRAMES goes; the meta counts it."""
+    a = _corpus(0, [200, 90, 300], {"split": "train", "seed": 0})
+    a.segments[3].object = "chair_2"  # sequence 1 sits on a chair
+    a.save(tmp_path / "a")
+    b = _corpus(1, [100], {"split": "train", "seed": 1})  # its cut leaves 50 frames < MIN_FRAMES
+    b.save(tmp_path / "b")
+    m = merge_corpora([tmp_path / "a", tmp_path / "b"], tmp_path / "ab", cut_before="sit_down@sofa")
+    assert [s.frames for s in m.sequences] == [100, 90, 150]
+    assert [(g.sequence, g.motion_type) for g in m.segments] == [(0, "walk"), (1, "walk"), (1, "sit_down"), (2, "walk")]
+    assert m.sequences[0].object_pose.shape == (100, 1, 7)
+    np.testing.assert_array_equal(Corpus.load(tmp_path / "ab").sequences[2].joints, a.sequences[2].joints[:150])
+    assert m.meta["parts"][0]["cut"] == {"cut_before": "sit_down@sofa", "sequences_cut": 2, "sequences_dropped": 0,
+                                         "segments_dropped": 2}
+    assert m.meta["parts"][1]["cut"]["sequences_dropped"] == 1
+    with pytest.raises(UserError, match="names no motion type"):
+        merge_corpora([tmp_path / "a", tmp_path / "b"], tmp_path / "x", cut_before="@sofa")
+
+
 def test_merge_refuses_missing_and_mismatched_corpora(tmp_path):
     _corpus(0, [20], {}).save(tmp_path / "a")
     _corpus(1, [20], {}).save(tmp_path / "b")

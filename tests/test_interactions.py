@@ -117,6 +117,51 @@ def test_get_up_ends_standing_on_the_floor(lain):
     assert j[-1, 0, 0] > -0.2  # it got off on the side it came from
 
 
+def test_lie_down_and_get_up_keep_the_legs_within_a_short_surface(start):
+    """A surface 0.8 m long past the anchor toward the feet (a two-seat sofa's arm): straight legs
+    would put the feet 0.85-0.95 m out, so the lying pose bends its knees up with the feet flat on the
+    surface, and no foot joint (nor its toe tip, 0.065 m on) passes the line in the lying frames, the
+    long sit of the get-up, or anywhere in between; with room to spare the legs lie straight."""
+    anchor = np.array([-0.8, 0.0, 0.65])
+    room = 0.8
+    piece = ia.lie_down(start, anchor, np.pi / 2, 0.55, np.random.default_rng(3), room=room)
+    j = piece.joints
+    _check_bones(j)
+    f = piece.events["lying"]
+    feet = j[f:, list(sk.FEET)]
+    assert feet[..., 1].min() > anchor[1] - room + ia.ROOM_MARGIN_M / 2  # +y is toward the head
+    knees = j[f, [sk.INDEX["left_knee"], sk.INDEX["right_knee"]], 2]
+    assert np.all(knees > j[f, 0, 2] + 0.15)  # knees up
+    assert np.linalg.norm(j[f, 0] - anchor) < 0.1
+    on_top = j[:, list(sk.FEET)]
+    above = on_top[..., 2] > 0.6  # the feet up on the surface, from the swing on
+    assert on_top[..., 1][above].min() > anchor[1] - room
+    up = ia.get_up(j[-1], 0.55, np.random.default_rng(4), toward=np.zeros(2), room=room)
+    _check_bones(up.joints)
+    on_top = up.joints[:, list(sk.FEET)]
+    assert on_top[..., 1][on_top[..., 2] > 0.6].min() > anchor[1] - room
+    assert up.joints[up.events["stand"], 0, 2] > 0.85
+    long_bed = ia.lie_down(start, anchor, np.pi / 2, 0.55, np.random.default_rng(3), room=1.4)
+    np.testing.assert_allclose(long_bed.joints, ia.lie_down(start, anchor, np.pi / 2, 0.55,
+                                                            np.random.default_rng(3)).joints)
+
+
+def test_lie_room_finds_a_sofa_arm_and_an_open_bed_end():
+    from hsi_sim.corpus.seating import LIE_SEARCH, lie_room
+    from hsi_sim.scene.loader import load_scene
+
+    rooms = {}
+    for name in ("living_room_01", "bedroom_01"):
+        scene = load_scene(name)
+        for o in scene.index.objects.values():
+            for a in o.anchors:
+                if a.kind == "lie":
+                    rooms[o.category] = lie_room(scene.grid(), scene.index.bounds, a.pos, a.facing,
+                                                 float(a.pos[2] - ia.SIT_ABOVE))
+    assert 0.85 <= rooms["sofa"] <= 0.95  # the 2.1 m sofa: its arm 0.94 m from the anchor, less the clearance
+    assert rooms["bed"] == LIE_SEARCH  # nothing past the bed's foot end
+
+
 @pytest.mark.parametrize("height", [0.1, 0.75, 1.4])
 def test_reach_puts_the_index_finger_on_the_target(start, height):
     target = np.array([0.45, -0.2, height])

@@ -32,6 +32,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                        "sequences, segments and arrays, in the order given) into one corpus folder.")
     m.add_argument("folders", type=Path, nargs="+", metavar="CORPUS", help="corpus folders, two or more")
     m.add_argument("--out", type=Path, required=True, help="the merged corpus's folder")
+    m.add_argument("--cut-before", metavar="MOTION[@CATEGORY]",
+                   help="end each part's sequences before their first segment of MOTION (on an object of CATEGORY), "
+                        "e.g. lie_down@sofa: what an older synthesizer made wrong")
     i = sub.add_parser("info", help="summarize a corpus")
     i.add_argument("folder", type=Path)
     st = sub.add_parser("stats", help="quality statistics (foot sliding, penetration, hand-object gap, ...)")
@@ -81,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
     elif args.corpus_command == "merge":
         from hsi_sim.corpus.merge import merge_corpora
 
-        corpus = merge_corpora(args.folders, args.out)
+        corpus = merge_corpora(args.folders, args.out, cut_before=args.cut_before)
         print(f"{args.out}: " + " + ".join(f"{p['folder']} ({p['sequences']} sequences)" for p in corpus.meta["parts"]))
     else:
         corpus = Corpus.load(args.folder)

@@ -34,7 +34,7 @@ from hsi_sim import skeleton as sk
 from hsi_sim.corpus.clearance import scene_sdf, skin_depth
 from hsi_sim.corpus.clip import FPS, MotionPiece
 from hsi_sim.corpus.format import Corpus, Segment, Sequence
-from hsi_sim.corpus.seating import leg_clearance, sit_target
+from hsi_sim.corpus.seating import leg_clearance, lie_room, sit_target
 from hsi_sim.errors import UserError
 from hsi_sim.rotations import matrix_to_quat, normalize, quat_to_matrix
 from hsi_sim.scene import Scene, load_scene
@@ -412,11 +412,12 @@ class SequenceBuilder:
         if not self.walk_to(spot, obj.category):
             return False
         surface = float(a.pos[2] - act.SIT_ABOVE)
-        down = act.lie_down(self.pose, a.pos, a.facing, surface, self.rng)
+        room = lie_room(self.scene.grid(), self.scene.index.bounds, a.pos, a.facing, surface)  # a sofa's arm
+        down = act.lie_down(self.pose, a.pos, a.facing, surface, self.rng, room=room)
         first = self._append(down)
         self._segment(first, down, "scene_interaction", self._texts("lie_down", obj.category), "lying",
                       object=name, pelvis_goal=[float(a.pos[0]), float(a.pos[1])])
-        up = act.get_up(self.pose, surface, self.rng, toward=spot)
+        up = act.get_up(self.pose, surface, self.rng, toward=spot, room=room)
         first = self._append(up)
         self._segment(first, up, "scene_interaction", self._texts("get_up", obj.category), "stand", object=name)
         return True

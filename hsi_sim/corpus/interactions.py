@@ -616,9 +616,11 @@ def _pelvis_knee_poles(pose: Pose) -> np.ndarray:
 
 
 def _long_sit(seated: Pose, pelvis: np.ndarray, head_yaw: float, surface: float,
-              rng: np.random.Generator) -> tuple[Pose, np.ndarray, np.ndarray]:
+              rng: np.random.Generator, room: float | None = None) -> tuple[Pose, np.ndarray, np.ndarray]:
     """Sitting on the surface with the legs along it (toward head_yaw + pi), leaning back 20-25
-    degrees on the hands planted behind: one-frame pose, ankles (2, 3), foot rotations (2, 3, 3)."""
+    degrees on the hands planted behind: one-frame pose, ankles (2, 3), foot rotations (2, 3, 3).
+    ``room`` (m along the legs from ``pelvis`` to the furniture, e.g. a sofa's arm; None: open):
+    where the legs do not fit, the knees bend up and the feet stand flat within it (:func:`_feet_room`)."""
     yaw = head_yaw + np.pi
     out = seated[:1].copy()
     out.root[0] = pelvis
@@ -632,16 +634,36 @@ def _long_sit(seated: Pose, pelvis: np.ndarray, head_yaw: float, surface: float,
         hand = pelvis - 0.2 * fwd + sign * 0.26 * left
         hand[2] = surface + 0.03
         _plant_hand(out, side, hand, -fwd + 0.5 * sign * left)
-    ankles = pelvis + 0.8 * fwd + np.array([[1.0], [-1.0]]) * 0.1 * left
-    ankles[:, 2] = surface + 0.07
-    feet = np.repeat((sk.yaw_matrix(yaw) @ rot_y(-math.radians(65.0)))[None], 2, 0)
+    along, flat = _feet_room(np.full(2, 0.8), np.zeros(2), room)
+    ankles = pelvis + along[:, None] * fwd + np.array([[1.0], [-1.0]]) * 0.1 * left
+    ankles[:, 2] = surface + (ANKLE_HEIGHT if flat else 0.07)
+    feet = np.repeat((sk.yaw_matrix(yaw) @ (np.eye(3) if flat else rot_y(-math.radians(65.0))))[None], 2, 0)
     return out, ankles, feet
 
 
+#: lying and long-sitting legs within a ``room``: how far the sole of a foot pointing up reaches past the
+#: ankle, the toes of a foot standing flat (the humanoid's foot boxes), the gap kept to the furniture, the
+#: shortest ankle distance (heels by the buttocks), m
+SOLE_M, TOE_M, ROOM_MARGIN_M, MIN_ANKLE_M = 0.09, 0.21, 0.03, 0.3
+
+
+def _feet_room(straight: np.ndarray, start: np.ndarray, room: float | None) -> tuple[np.ndarray, bool]:
+    """Ankle distances (2,) along the legs and whether the feet stand flat, for legs whose straight
+    ankle distance is ``straight`` (2,) m from points ``start`` (2,) m along the same line from the
+    pelvis (the hips), with ``room`` m from the pelvis to the furniture (None: open). Straight when
+    start + straight + SOLE_M fits within room - ROOM_MARGIN_M; else knees up, the feet flat, the
+    toes (TOE_M past the ankle) at that line, no closer than MIN_ANKLE_M."""
+    if room is None or float(np.max(start + straight)) + SOLE_M <= room - ROOM_MARGIN_M:
+        return straight, False
+    return np.clip(room - ROOM_MARGIN_M - TOE_M - start, MIN_ANKLE_M, straight), True
+
+
 def _lying(start: Pose, anchor: np.ndarray, head_yaw: float, surface: float,
-           rng: np.random.Generator) -> tuple[Pose, np.ndarray, np.ndarray]:
+           rng: np.random.Generator, room: float | None = None) -> tuple[Pose, np.ndarray, np.ndarray]:
     """Lying on the back, pelvis on the anchor, head toward head_yaw, relaxed arms at the sides,
-    legs almost straight: one-frame pose, ankles (2, 3), foot rotations (2, 3, 3)."""
+    legs almost straight — or, where they do not fit in ``room`` (m from the anchor toward the feet
+    to the furniture, e.g. a two-seat sofa's arm; None: open), knees up with the feet flat on the
+    surface (:func:`_feet_room`): one-frame pose, ankles (2, 3), foot rotations (2, 3, 3)."""
     out = _neutral(start)
     out.root[0] = anchor
     out.local[0, 0] = _lie_rotation(head_yaw) @ rotvec_deg(rng.normal(0.0, 2.0, 3))
@@ -654,12 +676,14 @@ def _lying(start: Pose, anchor: np.ndarray, head_yaw: float, surface: float,
     down = -_forward(head_yaw)
     reach = 0.975 * (np.linalg.norm(OFFSETS[J["left_knee"]]) + np.linalg.norm(OFFSETS[J["left_ankle"]]))
     dz = hips[:, 2] - (surface + 0.07)
-    ankles = hips + down * np.sqrt(np.maximum(reach ** 2 - dz ** 2, 0.0))[:, None]
-    ankles[:, 2] = surface + 0.07
+    along, flat = _feet_room(np.sqrt(np.maximum(reach ** 2 - dz ** 2, 0.0)), (hips - anchor) @ down, room)
+    ankles = hips + down * along[:, None]
+    ankles[:, 2] = surface + (ANKLE_HEIGHT if flat else 0.07)
     feet = []
     for side, sign in (("left", 1.0), ("right", -1.0)):
         toe_out = rotvec_deg((0.0, 0.0, sign * rng.uniform(8.0, 15.0)))
-        feet.append(_lie_rotation(head_yaw) @ toe_out @ rot_y(math.radians(25.0)))
+        feet.append(sk.yaw_matrix(head_yaw + np.pi) @ toe_out if flat else
+                    _lie_rotation(head_yaw) @ toe_out @ rot_y(math.radians(25.0)))
     return out, ankles, np.stack(feet)
 
 
@@ -696,14 +720,16 @@ def _swing(a_ank: np.ndarray, a_feet: np.ndarray, b_ank: np.ndarray, b_feet: np.
 
 
 def _onto_surface(seated: Pose, seated_feet: tuple[np.ndarray, np.ndarray, np.ndarray], anchor: np.ndarray,
-                  head_yaw: float, surface: float, rng: np.random.Generator) -> tuple[_Track, int]:
-    """From sitting on the edge: swing the legs up into a long sit, lie back onto the anchor, hold.
-    Returns the track (without the seated frame) and the first lying frame within it."""
+                  head_yaw: float, surface: float, rng: np.random.Generator,
+                  room: float | None = None) -> tuple[_Track, int]:
+    """From sitting on the edge: swing the legs up into a long sit, lie back onto the anchor, hold
+    (the legs within ``room``, :func:`_lying`). Returns the track (without the seated frame) and the
+    first lying frame within it."""
     ankles0, feet0, poles0 = seated_feet
     mid = seated.root[0] + 0.4 * (anchor - seated.root[0])
     mid[2] = surface + SIT_ABOVE + 0.02
-    ls, ls_ank, ls_feet = _long_sit(seated, mid, head_yaw, surface, rng)
-    lie, lie_ank, lie_feet = _lying(seated, anchor, head_yaw, surface, rng)
+    ls, ls_ank, ls_feet = _long_sit(seated, mid, head_yaw, surface, rng, _room_from(room, anchor, mid, head_yaw))
+    lie, lie_ank, lie_feet = _lying(seated, anchor, head_yaw, surface, rng, room)
     n_a = _frames(1.3 * _jitter(rng))
     out = _forward(float(sk.heading(seated.joints()[0])))
     swing_pose = transition(seated, ls, n_a)
@@ -723,6 +749,11 @@ def _onto_surface(seated: Pose, seated_feet: tuple[np.ndarray, np.ndarray, np.nd
     return _Track.cat([swing, back, hold]), n_a + n_b - 1
 
 
+def _room_from(room: float | None, anchor: np.ndarray, at: np.ndarray, head_yaw: float) -> float | None:
+    """``room`` (m toward the feet from ``anchor``) measured from ``at`` instead (both (3,))."""
+    return None if room is None else room + float((np.asarray(at) - anchor)[:2] @ _forward(head_yaw)[:2])
+
+
 def _edge_side(anchor: np.ndarray, head_yaw: float, toward: np.ndarray) -> float:
     """Yaw of the horizontal direction, perpendicular to the lying body, on the side of ``toward``."""
     left = head_yaw + np.pi / 2
@@ -738,10 +769,12 @@ def _edge_offset(anchor: np.ndarray, side_yaw: float, standing: np.ndarray) -> f
 
 
 def lie_down(start_pose: np.ndarray, lie_anchor_pos: np.ndarray, head_yaw: float, surface_height: float,
-             rng: np.random.Generator, edge_offset: float | None = None) -> MotionPiece:
+             rng: np.random.Generator, edge_offset: float | None = None, room: float | None = None) -> MotionPiece:
     """Sit on the edge ``edge_offset`` m beside the anchor on the start's side (None: from where the
     start stands, see :func:`_edge_offset`), swing the legs up, lie back with the pelvis on
-    ``lie_anchor_pos`` and the head toward ``head_yaw``. Events: "lying"."""
+    ``lie_anchor_pos`` and the head toward ``head_yaw``; the legs straight, or knees up where they do
+    not fit in ``room`` (m from the anchor toward the feet to the furniture: ``seating.lie_room``;
+    None: open). Events: "lying"."""
     start = fit_pose(start_pose)
     anchor = np.asarray(lie_anchor_pos, dtype=np.float64)
     side = _edge_side(anchor, head_yaw, start.root[0])
@@ -752,17 +785,18 @@ def lie_down(start_pose: np.ndarray, lie_anchor_pos: np.ndarray, head_yaw: float
     sit, _ = _sit_track(start, seat, side, rng, rng.uniform(0.3, 0.6))
     seated = sit.solve()[-1]
     feet = (sit.ankles[-1], sit.feet[-1], sit.poles[-1])
-    onto, lying = _onto_surface(seated, feet, anchor, head_yaw, surface_height, rng)
+    onto, lying = _onto_surface(seated, feet, anchor, head_yaw, surface_height, rng, room)
     pose = breathe(_Track.cat([sit, onto]).solve(), rng)
     return MotionPiece(pose.joints(), "lie_down", {"lying": len(sit) + lying}, source="cmu/113_15+procedural")
 
 
 def get_up(lying_pose: np.ndarray, surface_height: float, rng: np.random.Generator,
-           toward: np.ndarray | None = None, edge_offset: float | None = None) -> MotionPiece:
-    """From lying on the back: sit up into a long sit, swing the legs off the side facing ``toward``
-    (a floor point (2,) or (3,), e.g. where the character stood before lying down; None: the body's
-    right), sit on the edge ``edge_offset`` m from the pelvis (None: from ``toward`` as in
-    :func:`lie_down`, else 0.35 m) and stand up (113_15 rise). Events: "stand"."""
+           toward: np.ndarray | None = None, edge_offset: float | None = None, room: float | None = None) -> MotionPiece:
+    """From lying on the back: sit up into a long sit (its legs within ``room``, m from the lying
+    pelvis toward the feet to the furniture, as in :func:`lie_down`), swing the legs off the side
+    facing ``toward`` (a floor point (2,) or (3,), e.g. where the character stood before lying down;
+    None: the body's right), sit on the edge ``edge_offset`` m from the pelvis (None: from ``toward``
+    as in :func:`lie_down`, else 0.35 m) and stand up (113_15 rise). Events: "stand"."""
     lying = fit_pose(lying_pose)
     j = lying.joints()[0]
     spine = j[J["neck"]] - j[0]
@@ -787,7 +821,7 @@ def get_up(lying_pose: np.ndarray, surface_height: float, rng: np.random.Generat
     lie_ank, lie_feet, lie_poles = _feet_of(lying)
     mid = anchor + 0.6 * (seat_pos - anchor)
     mid[2] = surface_height + SIT_ABOVE + 0.02
-    ls, ls_ank, ls_feet = _long_sit(seated, mid, head_yaw, surface_height, rng)
+    ls, ls_ank, ls_feet = _long_sit(seated, mid, head_yaw, surface_height, rng, _room_from(room, anchor, mid, head_yaw))
     n_b = _frames(1.2 * _jitter(rng))
     w = ease(np.arange(1, n_b + 1) / n_b)[:, None, None]
     b_ank = lie_ank + (ls_ank - lie_ank) * w

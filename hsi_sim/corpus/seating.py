@@ -10,7 +10,10 @@ go through the base. So:
 - :func:`sit_target`: the anchor moved forward by max(0, r - (KNEE_FORWARD - SHIN_RADIUS)),
   so the backs of the knees come to the seat's front edge (people sit forward on deep seats);
 - :func:`leg_clearance`: how far (m) the lower legs of a pose are from the furniture, to check
-  the seated stance that results (the builder tries feet farther forward while it is < 0).
+  the seated stance that results (the builder tries feet farther forward while it is < 0);
+- :func:`lie_room`: how far (m) from a lie anchor toward the feet the surface is free at shin and
+  foot height — a two-seat sofa's arm is 0.8 m away, too close for straight legs, so the lying
+  pose bends its knees there (``interactions.lie_down``).
 """
 
 from __future__ import annotations
@@ -70,3 +73,20 @@ def leg_clearance(joints: np.ndarray, grid: OccupancyGrid, bounds: np.ndarray) -
             pts = j[a] + _SAMPLES[:, None] * (j[b] - j[a])
             out = min(out, float(scene_sdf(grid, bounds, pts).min()) - r)
     return out
+
+
+#: heights (m) above the lying surface at which lie_room looks for the furniture (heels, shins of bent legs);
+#: the clearance kept (m); how far it looks (m)
+LIE_HEIGHTS, LIE_CLEARANCE, LIE_SEARCH = (0.06, 0.16), 0.02, 1.4
+
+
+def lie_room(grid: OccupancyGrid, bounds: np.ndarray, anchor: np.ndarray, head_yaw: float, surface: float) -> float:
+    """Distance r (m) from the lie ``anchor`` (3,) toward the feet (-``head_yaw``) to the first point
+    where the space LIE_HEIGHTS above ``surface`` (m) is closer than LIE_CLEARANCE to the furniture
+    (a sofa's arm, a footboard); LIE_SEARCH if free that far."""
+    down = -np.array([np.cos(head_yaw), np.sin(head_yaw)])
+    r = np.arange(0.0, LIE_SEARCH + 1e-9, STEP)
+    pts = np.array([[*(np.asarray(anchor)[:2] + ri * down), surface + z] for ri in r for z in LIE_HEIGHTS])
+    blocked = (scene_sdf(grid, bounds, pts) < LIE_CLEARANCE).reshape(len(r), len(LIE_HEIGHTS)).any(axis=1)
+    hit = np.flatnonzero(blocked)
+    return float(r[hit[0]]) if len(hit) else LIE_SEARCH

@@ -28,9 +28,10 @@ Labels and conditions of a window in segment ``seg``:
   length min(distance, 0.8 m) from the first frame's pelvis (DESIGN.md); both zero, with their
   flags False, when the segment has none and always for ``hand_held`` stages;
   ``facing_goal`` (2,) = (cos ψ, sin ψ) of the facing the stage ends in (``FACING_GOALS``: sit
-  down — the heading of the seated key frame; lie down — the yaw of its pelvis→head axis), ψ in the
-  window's frame, with ``has_facing_goal``; zeros / False for every other stage (the rollout gives
-  the anchor's facing, which the corpus's seated and lying key frames follow).
+  down — the heading of the seated key frame; lie down — the yaw of its pelvis→head axis; a turn on
+  the spot — the heading of its last frame), ψ in the window's frame, with ``has_facing_goal``;
+  zeros / False for every other stage (the rollout gives the anchor's facing, which the corpus's
+  seated and lying key frames follow, and for turns the way ahead's direction).
 - ``voxels``: the dual grid (``conditions.voxels``) at the first frame's pelvis and heading, the
   sequence's dynamic objects at their poses of the window's first frame; the predictive grid
   goes to the pelvis goal, else the hand goal's (x, y) (the object), else copies the current

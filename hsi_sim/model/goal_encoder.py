@@ -13,7 +13,7 @@ Goal vector, ``GeneratorConfig.goal_features``:
   last given frame (3 + 3, · has_hand: where the hand still has to go, so a reach need not learn
   a subtraction), then the facing goal (cos ψ, sin ψ) · has and has_facing: the heading the body
   ends in when seated, the yaw of its pelvis→head axis when lying (the seat's or bed's anchor
-  facing), ψ in the window's frame.
+  facing), the heading a turn on the spot ends in (the way ahead), ψ in the window's frame.
 ``drop`` (B,) bool zeroes the whole vector (goal dropout / guidance on the goal); the stage
 embedding stays."""
 

@@ -7,7 +7,9 @@ the policy was trained, ``GeneratorConfig.locomotion_goal``: "path" — the dire
 on the walkable map's path still ahead, ``navigation.steering_point``, length min(path left,
 ``speed_m``), the path re-planned when the character is ``REPLAN_M`` off it — or "stage" — the
 direction to the stage's goal, length min(distance, ``speed_m``)); a walk whose way lies behind
-first turns on the spot (``_turn``), as every corpus walk starts facing its path; the
+first turns on the spot (``_turn``), as every corpus walk starts facing its path (each turn window
+given the way ahead's direction as its facing goal, as the corpus's turns carry the heading they end
+in, and sampled from the generator the policy routes turns to); the
 generator samples the window (history kept exactly, hand-penetration guidance in the last
 denoising steps, the standing body of locomotion / reach / release shifted out of furniture
 (``guidance.BodyGuidance``), and for reach / release the predicted hand pulled onto its target there,
