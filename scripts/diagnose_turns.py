@@ -1,7 +1,8 @@
 """How well the model alone turns on the spot: the heading it reaches against the one wanted, over turn
 windows as the rollout runs them (the corpus's turn text, at most ``TURN_WINDOWS`` windows, stopping
-within ``TURNED``), with no locomotion goal (what the corpus's turns carry, and the rollout gives) and
-with the way as the goal (0.8 m towards the wanted heading).
+within ``TURNED``), with no locomotion goal (what the corpus's turns carry, and the rollout gives: the
+wanted heading as the facing goal, which a generator with relative goals reads and one without ignores)
+and with the way as the goal too (0.8 m towards the wanted heading).
 
     python scripts/diagnose_turns.py [--policy policies/default] [--scene living_room_01] [--seeds 3]
 
@@ -61,7 +62,7 @@ def main() -> None:
                 errors.append(turn_error(engine, start_pose(policy.start_pose, here, heading), heading + math.radians(d),
                                          with_goal))
         e = np.array(errors)
-        print(f"{'the way as the goal' if with_goal else 'no goal (as shipped)':22s} median |error| {np.median(e):.0f} deg, "
+        print(f"{'the way as the goal' if with_goal else 'facing goal only (as shipped)':30s} median |error| {np.median(e):.0f} deg, "
               f"within 20 deg {(e < 20).sum()}/{len(e)}, within 45 deg {(e < 45).sum()}/{len(e)}")
 
 
