@@ -5,8 +5,14 @@ wanted heading as the facing goal, which a generator with relative goals reads a
 and with the way as the goal too (0.8 m towards the wanted heading).
 
     python scripts/diagnose_turns.py [--policy policies/default] [--scene living_room_01] [--seeds 3]
+        [--corpus data/corpus/eval] [--windows 96]
 
-Prints the median |error| and how many turns end within 20° / 45°, for each of the two.
+Prints the median |error| and how many turns end within 20° / 45°, for each of the two. Then, on the
+corpus's own turn windows (its validation window cache, the data's history, the policy's generator for
+turns, the model alone), whether the facing goal steers the turn: the window's last heading against
+the facing goal given, mirrored (the goal turned the other way, sin -> -sin; judged against the
+mirrored goal) and removed. A generator that reads it follows the mirrored goal; one that turns from
+its history alone ends where the data does whatever it is given.
 """
 
 from __future__ import annotations
@@ -15,12 +21,16 @@ import argparse
 import math
 
 import numpy as np
+import torch
 
 from hsi_sim import skeleton as sk
+from hsi_sim.corpus.format import Corpus
+from hsi_sim.model.config import TrainConfig
 from hsi_sim.planner.stages import Stage
 from hsi_sim.rollout.engine import TURN_WINDOWS, TURNED, RolloutEngine, RolloutSettings, start_pose
 from hsi_sim.rollout.policy import load_policy
 from hsi_sim.scene import load_scene
+from hsi_sim.train.window_cache import WindowBatches, window_cache
 from hsi_sim.vocabulary.texts import TEMPLATES
 
 TURNS_DEG = (-150, -90, -60, 60, 90, 150)
@@ -44,11 +54,45 @@ def turn_error(engine: RolloutEngine, pose: np.ndarray, want: float, with_goal: 
     return abs(math.degrees(off))
 
 
+def _wrap(a: np.ndarray) -> np.ndarray:
+    return (a + np.pi) % (2 * np.pi) - np.pi
+
+
+def facing_probe(policy, corpus_dir: str, windows: int) -> None:
+    """The corpus-window check of the module docstring, printed."""
+    gen = policy.generator_for("locomotion", "turn")
+    data = window_cache(corpus_dir, TrainConfig().eval_stride, encoder=gen.cfg.text_encoder,
+                        locomotion_goal=gen.cfg.locomotion_goal)
+    corpus = Corpus.load(corpus_dir)
+    motion = np.array([corpus.segments[int(k)].motion_type for k in data["segment"]])
+    rows = np.flatnonzero((motion == "turn") & data["has_facing_goal"])[:windows]
+    cond = WindowBatches(data, {"mean": gen.mean.numpy(), "std": gen.std.numpy()}, mirror=False).batch(
+        rows, np.random.default_rng(0))
+    hist = data["motion"][rows, :gen.cfg.history]
+    goal = np.arctan2(cond["facing_goal"][:, 1].numpy(), cond["facing_goal"][:, 0].numpy())
+    last = lambda x: np.array([sk.heading(w[-1]) for w in x])  # noqa: E731
+    data_end = last(data["motion"][rows])
+    print(f"{len(rows)} turn windows of {corpus_dir}: the data ends {np.degrees(np.median(np.abs(_wrap(data_end - goal)))):.0f} "
+          "deg from its facing goal (median)")
+    for name in ("given", "mirrored", "removed"):
+        c = {k: v.clone() for k, v in cond.items()}
+        if name == "mirrored":
+            c["facing_goal"][:, 1] *= -1
+        if name == "removed":
+            c["has_facing_goal"][:] = False
+        end = last(np.asarray(gen.sample(hist, c, torch.Generator().manual_seed(1))))
+        target = -goal if name == "mirrored" else goal
+        print(f"  facing goal {name:8s}: the sample ends {np.degrees(np.median(np.abs(_wrap(end - target)))):.0f} deg from "
+              f"that goal, {np.degrees(np.median(np.abs(_wrap(end - data_end)))):.0f} deg from the data's end")
+
+
 def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("--policy", default="policies/default")
     p.add_argument("--scene", default="living_room_01")
     p.add_argument("--seeds", type=int, default=3)
+    p.add_argument("--corpus", default="data/corpus/eval", help="corpus whose turn windows the facing probe uses")
+    p.add_argument("--windows", type=int, default=96)
     args = p.parse_args()
     scene = load_scene(args.scene)
     policy = load_policy(args.policy, guide_steps=2)
@@ -64,6 +108,7 @@ def main() -> None:
         e = np.array(errors)
         print(f"{'the way as the goal' if with_goal else 'facing goal only (as shipped)':30s} median |error| {np.median(e):.0f} deg, "
               f"within 20 deg {(e < 20).sum()}/{len(e)}, within 45 deg {(e < 45).sum()}/{len(e)}")
+    facing_probe(policy, args.corpus, args.windows)
 
 
 if __name__ == "__main__":
