@@ -62,11 +62,17 @@ def test_queue_interrupt_pause_and_save(session, tmp_path):
     while s.generated < start + 40:
         time.sleep(0.01)
     s.pause()
-    time.sleep(0.3)
-    held = s.generated
-    time.sleep(0.5)
-    assert s.generated == held and s.paused  # generation holds at the window boundary
-    s.resume()
+    try:
+        held, deadline = s.generated, time.perf_counter() + 60
+        while time.perf_counter() < deadline:  # the window under way finishes (slow on a loaded machine)
+            time.sleep(1.0)
+            if s.generated == held:
+                break
+            held = s.generated
+        time.sleep(1.0)
+        assert s.generated == held and s.paused and s.busy  # generation holds at the window boundary, unfinished
+    finally:
+        s.resume()  # a failure here must not leave the shared session paused for the tests after it
     s.instruct("walk to the armchair", interrupt=True)
     assert s.wait_idle(120)
     kinds = [(e.kind, e.instruction) for e in s.events[-3:]]
