@@ -17,9 +17,10 @@ from __future__ import annotations
 
 import json
 import os
+from dataclasses import replace
 from pathlib import Path
 
-from hsi_sim.corpus.format import FORMAT_VERSION, FPS, Corpus, Sequence
+from hsi_sim.corpus.format import FORMAT_VERSION, FPS, Corpus
 from hsi_sim.errors import InputError, MissingInput, UserError
 
 #: a sequence cut shorter than this (frames, 2 s) is dropped: too short for the training windows' span
@@ -64,9 +65,8 @@ def cut_corpus(part: Corpus, cut_before: str) -> tuple[Corpus, dict]:
             dropped += 1
             continue
         remap[i] = len(keep)
-        keep.append(seq if end == seq.frames else Sequence(
-            seq.name, seq.scene, seq.joints[:end], list(seq.object_names),
-            None if seq.object_pose is None else seq.object_pose[:end], seq.source))
+        keep.append(seq if end == seq.frames else replace(
+            seq, joints=seq.joints[:end], object_pose=None if seq.object_pose is None else seq.object_pose[:end]))
     segments = []
     for seg in part.segments:
         if seg.sequence in remap and seg.end <= cuts.get(seg.sequence, seg.end):
