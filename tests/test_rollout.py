@@ -211,6 +211,25 @@ def test_seat_guidance_moves_only_the_lowered_body():
     np.testing.assert_allclose(out[..., 2], motion[..., 2], atol=1e-6)  # heights untouched
 
 
+def test_lying_seat_guidance_pulls_the_body_only_as_it_goes_flat():
+    """Lying (axis "body"): a body sitting upright on the edge is left where it is; the same body
+    lying back along the goal's axis is pulled onto the goal."""
+    from hsi_sim.rollout.guidance import SeatGuidance
+    mean, std = np.zeros((28, 3)), np.ones((28, 3))
+    rest = BodyShape.default().rest - BodyShape.default().rest[0]
+    upright = rest + (0.0, 0.0, 0.5)  # the pelvis 0.5 m up: fully "down" by its height
+    flat = Rotation.from_euler("y", -np.pi / 2).apply(rest) + (0.0, 0.0, 0.5)  # on its back, head along +x
+    target = np.array([0.3, -0.2])
+    g = SeatGuidance(mean, std).frame(np.zeros(3), 0.0, target, 0.65, facing=0.0, axis="body")
+    for pose, moved in ((upright, False), (flat, True)):
+        motion = np.repeat(pose[None], 16, axis=0)
+        out = g(torch.tensor(motion.reshape(1, 16, -1), dtype=torch.float32), torch.tensor([1])).numpy().reshape(16, 28, 3)
+        if moved:
+            np.testing.assert_allclose(out[2:, sk.PELVIS, :2], np.repeat(target[None], 14, 0), atol=1e-4)
+        else:
+            np.testing.assert_allclose(out, motion, atol=1e-3)  # the upright rest pose leans a little
+
+
 def test_body_guidance_steps_the_body_out_of_furniture(scene):
     from hsi_sim.rollout.guidance import BodyGuidance
     mean, std = np.zeros((28, 3)), np.ones((28, 3))

@@ -305,6 +305,8 @@ class BodyGuidance(_SceneEdit):
 
 #: the bodies (skeleton indices) a lying body rests on: pelvis, spine, thighs
 LYING_ON = tuple(sk.INDEX[n] for n in ("pelvis", "spine1", "spine2", "spine3", "left_hip", "right_hip"))
+#: side -> the skin bodies of a lying body's hand and forearm (the forearm's body is the elbow's)
+LYING_HANDS = {side: (sk.INDEX[f"{side}_wrist"], sk.INDEX[f"{side}_elbow"]) for side in ("left", "right")}
 
 
 class LiftGuidance(_SceneEdit):
@@ -319,15 +321,24 @@ class LiftGuidance(_SceneEdit):
     (h_up − h_down), 0, 1) from the pelvis height h_k as in :class:`SeatGuidance` (nothing while
     standing), smoothed over the window (Gaussian, σ = ``sigma`` frames, each kept at least as large
     as its own). A vertical shift of the whole frame: the pose and its bone lengths are the model's;
-    the trunk comes to rest on the surface, not above it."""
+    the trunk comes to rest on the surface, not above it.
+
+    Then the hands (``hands``): a lying body's hand pressed into the backrest or the sofa's arm beside
+    it (its skin up to 8 cm from the hand joints that :class:`HandGuidance` keeps out). Per lying frame
+    and side, the deepest skin point of the hand and forearm (``LYING_HANDS``) with d < 0 moves the
+    index knuckle by w_k (``margin`` − d) along the surface normal, the arm following with its bone
+    lengths kept (:func:`arm_reach`), ``hand_rounds`` times from the moved pose."""
 
     def __init__(self, grid: OccupancyGrid, bounds: np.ndarray, mean: np.ndarray, std: np.ndarray,
                  history: int = 2, margin: float = 0.005, up: float = 0.7, max_lift: float = 0.15,
-                 rounds: int = 4, sigma: float = 1.5, h_up: float = 0.85, h_down: float = 0.65) -> None:
+                 rounds: int = 4, sigma: float = 1.5, h_up: float = 0.85, h_down: float = 0.65,
+                 hands: bool = True, hand_rounds: int = 2) -> None:
         super().__init__(grid, bounds, mean, std)
         self.history, self.margin, self.up, self.max_lift = int(history), float(margin), float(up), float(max_lift)
         self.rounds, self.sigma, self.h_up, self.h_down = int(rounds), float(sigma), float(h_up), float(h_down)
+        self.hands, self.hand_rounds = bool(hands), int(hand_rounds)
         self.lifted = 0  # frames lifted so far (a count for the episode record)
+        self.hands_moved = 0  # hands moved out of the furniture so far (frames × sides)
 
     def rise(self, joints: np.ndarray) -> np.ndarray:
         """How far (F,) m world frames ``joints`` (F, 28, 3) must rise for their skin to clear what they lie on."""
@@ -342,6 +353,27 @@ class LiftGuidance(_SceneEdit):
         nz[hit] = sdf_and_normal(self.grid, self.bounds, points[hit])[1][:, 2]
         need = np.where(hit & (nz >= self.up), self.margin - d, 0.0)
         return np.minimum(need.max(axis=1), self.max_lift)
+
+    def hand_pushes(self, joints: np.ndarray) -> dict[str, np.ndarray]:
+        """side -> (F, 3) m: how far world frames ``joints`` (F, 28, 3) must move that hand for the
+        deepest skin point of its hand and forearm to clear the furniture by ``margin`` (0 where clear)."""
+        from hsi_sim.corpus.clearance import skin_points
+
+        bodies = sorted({b for side in LYING_HANDS.values() for b in side})
+        points, owner = skin_points(joints, bodies)  # (F, n, 3)
+        d = scene_sdf(self.grid, self.bounds, points)
+        out = {}
+        for side, mine in LYING_HANDS.items():
+            cols = np.flatnonzero(np.isin(owner, mine))
+            k = cols[np.argmin(d[:, cols], axis=1)]  # (F,) the deepest point of this side
+            deepest = d[np.arange(len(d)), k]
+            push = np.zeros((len(d), 3))
+            hit = deepest < 0.0
+            if hit.any():
+                normal = sdf_and_normal(self.grid, self.bounds, points[np.flatnonzero(hit), k[hit]])[1]
+                push[hit] = (self.margin - deepest[hit])[:, None] * normal
+            out[side] = push
+        return out
 
     def __call__(self, x0: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
         b, w, _ = x0.shape
@@ -360,13 +392,29 @@ class LiftGuidance(_SceneEdit):
                 if not more.any():
                     break
                 raw = np.minimum(raw + more, self.max_lift)
-            if not raw.any():
-                continue
-            smooth = np.maximum(smooth_keeping_peaks(raw, self.sigma)[0], raw) * weight
-            new[:, :, 2] += smooth[:, None]  # z is z in the canonical frame too
+            if raw.any():
+                smooth = np.maximum(smooth_keeping_peaks(raw, self.sigma)[0], raw) * weight
+                new[:, :, 2] += smooth[:, None]  # z is z in the canonical frame too
+                self.lifted += int((smooth > 1e-6).sum())
+                changed = True
+            for _ in range(self.hand_rounds if self.hands else 0):
+                world = sk.from_frame(new[None], origin, yaw)[0]
+                down = np.flatnonzero(weight > 0)
+                pushes = self.hand_pushes(world[down])
+                moved = False
+                for side, push in pushes.items():
+                    for f, p in zip(down, push):
+                        if not p.any():
+                            continue
+                        knuckle = world[f, sk.INDEX[f"{side}_index1"]] + weight[f] * p
+                        world[f] = arm_reach(world[f], side, knuckle)
+                        self.hands_moved += 1
+                        moved = True
+                if not moved:
+                    break
+                new = sk.to_frame(world[None], origin, yaw)[0]
+                changed = True
             motion[i, self.history:] = new
-            self.lifted += int((smooth > 1e-6).sum())
-            changed = True
         return self._x0(motion, x0) if changed else x0
 
 
@@ -428,10 +476,13 @@ class SeatGuidance(_WindowEdit):
     stage's pelvis goal (world, m), w_k = clip((h_up − h_k) / (h_up − h_down), 0, 1) from the pelvis
     height h_k (standing ``h_up`` 0.85 m, seated / lying ``h_down``): nothing while standing, the
     pelvis onto the goal once down. With a ``facing`` (the anchor's x axis, world rad) the frame also
-    turns about its pelvis's vertical axis by w_k · wrap(facing − ψ_k), ψ_k its heading when sitting
-    (``axis`` "heading") or the yaw of its pelvis→head axis when lying (``axis`` "body"): seated
-    facing the seat's front, lying along the bed. Only when the prediction comes within ``radius``
-    of the goal."""
+    turns about its pelvis's vertical axis by w_k · c_k · wrap(facing − ψ_k), ψ_k its heading when
+    sitting (``axis`` "heading", c_k = 1) or the yaw of its pelvis→head axis when lying (``axis``
+    "body", c_k = (|d_xy| / |d|)² of that axis d: how flat it is): seated facing the seat's front,
+    lying along the bed. Lying, the pull onto the goal is w_k · c_k too: a body still sitting upright
+    on the edge is left where the model puts it (pinned onto the lie anchor while upright, a model
+    stays seated there: v10 in 20 of 30 new-room lies, docs/results.md). Only when the prediction
+    comes within ``radius`` of the goal."""
 
     def __init__(self, mean: np.ndarray, std: np.ndarray, radius: float = 0.5, history: int = 2,
                  h_up: float = 0.85) -> None:
@@ -465,11 +516,12 @@ class SeatGuidance(_WindowEdit):
         gap = self.target - pelvis[..., :2]
         weight = np.clip((self.h_up - pelvis[..., 2]) / (self.h_up - self.h_down), 0.0, 1.0)
         weight = np.where(np.linalg.norm(gap, axis=-1).min(axis=1, keepdims=True) <= self.radius, weight, 0.0)
+        frames = motion[:, self.history:]
+        yaw, counts = self._yaw(frames)
+        pull = weight * counts if self.axis == "body" else weight  # lying: only as the body goes flat
         if self.facing is not None:
-            frames = motion[:, self.history:]
-            yaw, counts = self._yaw(frames)
             turn = weight * counts * ((self.facing - yaw + np.pi) % (2 * np.pi) - np.pi)
             centre = np.concatenate([frames[..., sk.PELVIS:sk.PELVIS + 1, :2], np.zeros(frames.shape[:2] + (1, 1))], -1)
             motion[:, self.history:] = np.einsum("bfij,bfkj->bfki", sk.yaw_matrix(turn), frames - centre) + centre
-        motion[:, self.history:, :, :2] += (weight[..., None] * gap)[:, :, None, :]
+        motion[:, self.history:, :, :2] += (pull[..., None] * gap)[:, :, None, :]
         return self._x0(motion, x0)
