@@ -291,6 +291,48 @@ def test_lift_guidance_raises_a_body_sunk_into_the_bed():
     assert g.lifted == 10
 
 
+def test_lift_guidance_takes_a_lying_hand_out_of_the_backrest():
+    """A body lying on the sofa with its right hand pressed ~9 cm deep into the backrest (its skin,
+    where the hand joints are nearly clear): the hand comes out with the arm's bones kept; the trunk,
+    the other arm, the standing frames and the history stay."""
+    from hsi_sim.checks.metrics import scene_sdf
+    from hsi_sim.rollout.guidance import LiftGuidance, arm_reach
+
+    room = load_scene("living_room_01")
+    lie = next(a for a in room.index.anchors if a.kind == "lie")
+    mean, std = np.zeros((28, 3)), np.ones((28, 3))
+    g = LiftGuidance(room.grid(), room.index.bounds, mean, std, history=2)
+    pose = BodyShape.default().rest - BodyShape.default().rest[0]
+    for side in ("left", "right"):  # arms along the body, not the rest pose's T
+        top = pose[sk.INDEX[f"{side}_shoulder"]].copy()
+        for name, drop in (("elbow", 0.28), ("wrist", 0.52), ("index1", 0.6), ("ring1", 0.6)):
+            pose[sk.INDEX[f"{side}_{name}"]] = top - (0.0, 0.0, drop)
+    on_back = Rotation.from_euler("z", lie.facing + np.pi) * Rotation.from_euler("y", -np.pi / 2)
+    lying = on_back.apply(pose) + lie.pos + (0.0, 0.0, 0.06)
+    assert not any(p.any() for p in g.hand_pushes(lying[None]).values())  # clear as it lies
+    knuckle = lying[sk.INDEX["right_index1"]]
+    spot = next(p for r in np.linspace(0.02, 0.3, 15) for a in np.linspace(0, 2 * np.pi, 24, endpoint=False)
+                for p in [knuckle + r * np.array([np.cos(a), np.sin(a), 0.0])]
+                if -0.05 < scene_sdf(room.grid(), room.index.bounds, p[None])[0] < -0.03)
+    pressed = arm_reach(lying, "right", spot)
+    assert np.linalg.norm(g.hand_pushes(pressed[None])["right"]) > 0.05  # its skin deep in the backrest
+    standing = pose + (*room.walkable(0.4).to_xy(np.argwhere(room.walkable(0.4).walkable))[0],
+                       BodyShape.default().rest[0, 2])
+    motion = np.stack([standing] * 6 + [pressed] * 10)
+    out = g(torch.tensor(motion.reshape(1, 16, -1), dtype=torch.float32), torch.tensor([1])).numpy().reshape(16, 28, 3)
+    out = out.astype(np.float64)
+    np.testing.assert_allclose(out[:6], motion[:6], atol=1e-5)  # history and standing frames untouched
+    arm = [sk.INDEX[n] for n in ("right_elbow", "right_wrist", "right_index1", "right_ring1")]
+    rest_of_body = [j for j in range(sk.NUM_JOINTS) if j not in arm]
+    np.testing.assert_allclose(out[6:, rest_of_body], motion[6:, rest_of_body], atol=1e-5)
+    for f in range(6, 16):
+        assert np.linalg.norm(g.hand_pushes(out[f:f + 1])["right"]) < 0.01  # out of the backrest
+        for a, b in (("right_shoulder", "right_elbow"), ("right_elbow", "right_wrist"), ("right_wrist", "right_index1")):
+            i, j = sk.INDEX[a], sk.INDEX[b]
+            assert abs(np.linalg.norm(out[f, i] - out[f, j]) - np.linalg.norm(motion[f, i] - motion[f, j])) < 1e-4
+    assert g.hands_moved >= 10
+
+
 def test_turn_guidance_pivots_on_the_spot_to_the_goal_heading():
     from hsi_sim.rollout.guidance import TurnGuidance
     mean, std = np.zeros((28, 3)), np.ones((28, 3))
