@@ -249,7 +249,8 @@ def test_train_reads_a_lingo_release(tmp_path, monkeypatch):
 
 def test_train_stages_keep_only_those_windows(corpus_dir, cache):
     """``TrainConfig.stages``: a generator trained (and validated) on the windows of some stage kinds
-    only, to be routed to them; unknown kinds and corpora without such windows are refused in a line."""
+    or motion types only, to be routed to them; unknown names and corpora without such windows are
+    refused in a line."""
     from hsi_sim.corpus.format import Corpus
     from hsi_sim.errors import UserError
     from hsi_sim.train.window_cache import only_stages
@@ -271,3 +272,12 @@ def test_train_stages_keep_only_those_windows(corpus_dir, cache):
     with pytest.raises(UserError, match="unknown stage kind"):
         TrainConfig(stages=("sitting",))
     assert TrainConfig(stages=["reach"]).stages == ("reach",)
+    # a motion type: only its windows, not the rest of its stage kind's
+    motions = [seg.motion_type for seg in corpus.segments]
+    kind_of = dict(zip(motions, kinds))
+    mt = next(m for m in sorted(set(motions)) if sum(kind_of[n] == kind_of[m] for n in set(motions)) > 1)
+    sub = only_stages(cache, kinds, (mt,), corpus_dir, motions)
+    rows = np.flatnonzero(np.asarray(motions)[cache["segment"]] == mt)
+    assert 0 < len(sub["motion"]) == len(rows) < int((np.asarray(kinds)[cache["segment"]] == kind_of[mt]).sum())
+    np.testing.assert_array_equal(sub["motion"], cache["motion"][rows])
+    assert TrainConfig(stages=["lie_down", "get_up"]).stages == ("lie_down", "get_up")

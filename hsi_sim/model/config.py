@@ -10,7 +10,7 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 
 from hsi_sim.errors import UserError
-from hsi_sim.vocabulary.stages import STAGES
+from hsi_sim.vocabulary.stages import STAGES, routable
 
 SCENE_INPUTS = ("dual", "single", "walkable")
 SAMPLERS = ("ddpm", "ddim")
@@ -130,12 +130,14 @@ class TrainConfig:
     bone_loss: float = 0.0  # weight of the bone-length error, cm² (train.tasks)
     max_hours: float = 0.0  # stop (resumably) after this wall time; 0 = no limit
     balance: float = 0.0  # draw windows with weight n_type ** -balance (n_type: windows of its motion type); 0 = uniform
-    stages: tuple[str, ...] = ()  # train (and validate) on windows of these stage kinds only: a generator to route them to
+    stages: tuple[str, ...] = ()  # train (and validate) on windows of these stage kinds or motion types only (e.g.
+    # "lie_down", "get_up"): a generator to route them to (``hsi-sim policy route``)
 
     def __post_init__(self) -> None:
-        unknown = sorted(set(self.stages) - set(STAGES))
+        unknown = sorted(k for k in self.stages if not routable(k))
         if unknown:
-            raise UserError(f"train stages names unknown stage kind(s) {', '.join(unknown)}; known: {', '.join(STAGES)}")
+            raise UserError(f"train stages names unknown stage kind(s) or motion type(s) {', '.join(unknown)}; "
+                            f"known kinds: {', '.join(STAGES)}, or a motion type such as lie_down")
         object.__setattr__(self, "stages", tuple(self.stages))
 
 

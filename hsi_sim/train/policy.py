@@ -77,8 +77,10 @@ def train_policy(kind: str, corpus: str | os.PathLike, eval_corpus: str | os.Pat
     val_data = window_cache(eval_corpus, tcfg.eval_stride, workers, net_cfg.text_encoder, progress and rank == 0, goal)
     if world > 1 and rank == 0:
         torch.distributed.barrier()
-    train_data = only_stages(train_data, [seg.stage for seg in train_corpus.segments], tcfg.stages, corpus)
-    val_data = only_stages(val_data, [seg.stage for seg in val_corpus.segments], tcfg.stages, eval_corpus)
+    train_data = only_stages(train_data, [seg.stage for seg in train_corpus.segments], tcfg.stages, corpus,
+                             [seg.motion_type for seg in train_corpus.segments])
+    val_data = only_stages(val_data, [seg.stage for seg in val_corpus.segments], tcfg.stages, eval_corpus,
+                           [seg.motion_type for seg in val_corpus.segments])
     if resume and (out / f"{kind}.json").is_file():
         stats = read_meta(out, kind)["stats"]
     elif init is not None:  # the weights expect the statistics they were trained with

@@ -186,14 +186,18 @@ def _with_labels(data: dict, folder: Path, spec: WindowSpec) -> dict:
 _TABLES = ("texts", "text_offsets", "text_ids", "text_swapped", "embeddings")
 
 
-def only_stages(data: dict, stage_kinds: list[str], stages: tuple[str, ...], folder: str | os.PathLike) -> dict:
+def only_stages(data: dict, stage_kinds: list[str], stages: tuple[str, ...], folder: str | os.PathLike,
+                motion_types: list[str] | None = None) -> dict:
     """The windows of cache ``data`` whose segment's stage kind (``stage_kinds``, one per segment
-    of the corpus ``folder``) is one of ``stages``; all of them when ``stages`` is empty."""
+    of the corpus ``folder``) or motion type (``motion_types``, likewise) is one of ``stages``; all of
+    them when ``stages`` is empty."""
     if not stages:
         return data
     keep = np.isin(np.asarray(stage_kinds)[data["segment"]], list(stages))
+    if motion_types is not None:
+        keep |= np.isin(np.asarray(motion_types)[data["segment"]], list(stages))
     if not keep.any():
-        raise UserError(f"corpus {folder} has no window of the stage kind(s) {', '.join(stages)}; "
+        raise UserError(f"corpus {folder} has no window of the stage kind(s) or motion type(s) {', '.join(stages)}; "
                         f"train on a corpus that has them or drop train.stages")
     return {k: (v if k in _TABLES else v[keep]) for k, v in data.items()}
 
