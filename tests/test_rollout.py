@@ -531,6 +531,47 @@ def test_stage_routes_refuse_mismatched_layouts_and_outside_folders(tmp_path):
         load_policy(own)
 
 
+def test_policy_progress_caps_are_kept_beside_the_routes_and_cap_the_generator(scene, tmp_path, capsys):
+    """``hsi-sim policy cap`` writes a motion type's progress cap into ``policy.json`` beside its routes
+    (a route keeps the caps, a cap keeps the routes); the rollout gives that motion type's generator
+    min(count, cap) by default, the count with ``progress_cap="off"``; bad caps are refused in a line."""
+    import hsi_sim.rollout.engine as eng
+    from hsi_sim.cli.main import main
+    from hsi_sim.model.checkpoint import read_progress_caps, read_routes
+    from hsi_sim.rollout.policy import load_policy, route_stage
+
+    own, walker = _tiny_folder(tmp_path / "own", 0), _tiny_folder(tmp_path / "walker", 1)
+    assert main(["policy", "cap", str(own), "--stage", "wave_right_hand", "--frames", "50"]) == 0
+    route_stage(own, "locomotion", walker)
+    assert read_progress_caps(own) == {"wave_right_hand": 50} and "locomotion" in read_routes(own)
+    assert main(["policy", "cap", str(own), "--stage", "sit_down", "--frames", "126"]) == 0
+    assert read_progress_caps(own) == {"wave_right_hand": 50, "sit_down": 126} and "locomotion" in read_routes(own)
+    assert "sit_down           progress capped at 126 frames" in capsys.readouterr().out
+    assert "## Progress caps" in (own / "README.md").read_text()
+    policy = load_policy(own)
+    assert policy.progress_caps == {"wave_right_hand": 50, "sit_down": 126}
+    wave = Stage("hand_held", "wave_right_hand", "wave", need_scene=False)
+    sit = Stage("scene_interaction", "sit_down", "sit")
+    engine = RolloutEngine(scene, policy, RolloutSettings(seed=0))
+    assert engine.model_progress(wave, 84) == 50 and engine.model_progress(sit, 420) == 126
+    assert engine.model_progress(sit, 42) == 42
+    engine.settings = RolloutSettings(progress_cap="off")
+    assert engine.model_progress(sit, 420) == 420
+    engine.settings = RolloutSettings(progress_cap="max")
+    assert engine.model_progress(sit, 420) == eng.PROGRESS_CAPS["max"]["sit_down"]
+    assert main(["policy", "cap", str(own), "--stage", "wave_right_hand", "--frames", "0"]) == 0
+    assert read_progress_caps(own) == {"sit_down": 126}
+    for bad, msg in ((["--stage", "scene_interaction", "--frames", "9"], "not a motion type"),
+                     (["--stage", "sit_down", "--frames", "-3"], "negative"), (["--stage", "sit_down"], "--frames")):
+        assert main(["policy", "cap", str(own), *bad]) == 2
+        assert msg in capsys.readouterr().err
+    (own / "policy.json").write_text(json.dumps({"progress_caps": {"sit_down": 1.5}}))
+    with pytest.raises(UserError, match="whole frame counts"):
+        load_policy(own)
+    route_stage(own, "locomotion", None)
+    assert json.loads((own / "policy.json").read_text()) == {"progress_caps": {"sit_down": 1.5}}  # kept as it was
+
+
 def test_put_down_lets_go_where_the_object_lands_never_inside_the_furniture(scene, tiny_policy):
     """Release: a cup carried into its table from the side (over the surface, 4-6 cm below its
     resting height, touching) is not let go there — MuJoCo would get it from inside the table; set

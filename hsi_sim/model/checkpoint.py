@@ -28,7 +28,7 @@ from hsi_sim.vocabulary.stages import STAGES, routable
 
 FORMAT_VERSION = 1
 KINDS = {"generator": GeneratorConfig, "scheduler": SchedulerConfig}
-ROUTES = "policy.json"  # optional: stage kind -> the sub-folder of its own generator
+ROUTES = "policy.json"  # optional: stage kind -> the sub-folder of its own generator; progress caps
 
 
 def atomic_write_text(path: Path, text: str) -> None:
@@ -152,20 +152,61 @@ def load_network(folder: str | os.PathLike, kind: str, build) -> tuple[torch.nn.
     return module.eval(), meta
 
 
+def _policy_json(folder: Path) -> dict:
+    """``folder``'s ``policy.json`` as a dict ({} without it); a damaged one is a UserError."""
+    path = folder / ROUTES
+    if not path.is_file():
+        return {}
+    try:
+        data = json.loads(path.read_text())
+        if not isinstance(data, dict):
+            raise ValueError("not a JSON object")
+    except (OSError, ValueError) as e:
+        raise UserError(f"{path} is damaged ({e}); write it again with `hsi-sim policy route`") from None
+    return data
+
+
+def write_policy_json(folder: str | os.PathLike, **entries) -> None:
+    """Set (or, with None, remove) top-level entries of ``folder``'s ``policy.json``, keeping the
+    others; written atomically, removed when nothing is left."""
+    folder = Path(folder)
+    data = _policy_json(folder)
+    for key, value in entries.items():
+        if value:
+            data[key] = value
+        else:
+            data.pop(key, None)
+    if data:
+        atomic_write_text(folder / ROUTES, json.dumps(data, indent=1) + "\n")
+    elif (folder / ROUTES).is_file():
+        (folder / ROUTES).unlink()
+
+
+def read_progress_caps(folder: str | os.PathLike) -> dict[str, int]:
+    """``policy.json``'s ``progress_caps`` of ``folder``: motion type -> the largest progress (30 fps frames
+    from the stage's start) its generator is given (``RolloutEngine.model_progress``), {} without them."""
+    folder = Path(folder)
+    caps = _policy_json(folder).get("progress_caps", {})
+    path = folder / ROUTES
+    if not isinstance(caps, dict) or not all(isinstance(v, int) and not isinstance(v, bool) and v > 0
+                                             for v in caps.values()):
+        raise UserError(f"{path}: progress_caps must map motion types to whole frame counts > 0; fix or remove it")
+    unknown = [k for k in caps if not routable(k) or k in STAGES]
+    if unknown:
+        raise UserError(f"{path}: progress_caps names {', '.join(map(repr, unknown))}, not a motion type; fix or remove it")
+    return dict(caps)
+
+
 def read_routes(folder: str | os.PathLike) -> dict[str, Path]:
     """``policy.json``'s generator routes of ``folder``: stage kind or motion type -> generator folder
     (inside ``folder``; "." is the folder's own generator, for a motion type whose stage kind is routed
     elsewhere); {} without the file. A route of an unknown key or outside the folder is a UserError."""
     folder = Path(folder)
     path = folder / ROUTES
-    if not path.is_file():
-        return {}
-    try:
-        routes = json.loads(path.read_text()).get("stage_generators", {})
-        if not isinstance(routes, dict) or not all(isinstance(v, str) for v in routes.values()):
-            raise ValueError("stage_generators must map stage kinds or motion types to folder names")
-    except (OSError, ValueError, AttributeError) as e:
-        raise UserError(f"{path} is damaged ({e}); write it again with `hsi-sim policy route`") from None
+    routes = _policy_json(folder).get("stage_generators", {})
+    if not isinstance(routes, dict) or not all(isinstance(v, str) for v in routes.values()):
+        raise UserError(f"{path} is damaged (stage_generators must map stage kinds or motion types to folder "
+                        "names); write it again with `hsi-sim policy route`")
     out = {}
     for kind, sub in routes.items():
         if not routable(kind):

@@ -48,7 +48,7 @@ Stage ends and success:
 A stage that does not end within its length guard (locomotion 10 s + 2 s per path metre, others
 ``max_stage_s``) is stopped and failed, and the rest of the plan is skipped: never a hang.
 
-Progress caps (issue 12, measured, off by default): the progress count goes on to the length guard
+Progress caps (issue 12, measured): the progress count goes on to the length guard
 (0, 42, ... 420 in a 15 s stage) although the corpus's sit-downs last at most 5.2 s and its
 lie-downs 7.6 s, so the last windows of a long sit / lie are generated with progress values the
 generator never saw. ``RolloutSettings.progress_cap`` names a table of ``PROGRESS_CAPS``; a sit /
@@ -58,8 +58,12 @@ inside their own segment (sit 72, lie 153; a sit-down's later windows already sh
 that follows it in every corpus sequence). Neither helps (docs/results.md, "Sit / lie progress
 within the corpus's range"): "max" asks for the stand-up's start (guided sit 77 % -> 63 %), "in_stage"
 leaves both rows within a trial of the count, and the model alone is turned ~60° from the seat
-before its first untrained window. None (the default) feeds the count. The stage scheduler, the
-length guard and ``StageResult.progress`` keep the count in every case."""
+before its first untrained window. With None (the default) the policy's own ``progress_caps``
+(``policy.json``) apply: the shipped policy caps sit-downs at its training corpus's in-stage progress
+(126 frames in ``data/corpus/hold_side``, whose sits stay seated 1.5-4 s), so a seated hold is not
+generated with the progress at which the corpus's windows show the stand-up that follows;
+"off" feeds the count. The stage scheduler, the length guard and ``StageResult.progress`` keep the
+count in every case."""
 
 from __future__ import annotations
 
@@ -108,7 +112,8 @@ GO_ON = ("sit_down", "lie_down", "stand_up", "get_up")  # stages that go on past
 #: generator is given. From the shipped generator's training windows (data/corpus/default as ``hsi-sim train``
 #: indexes it, window stride 3), measured by ``.venv/bin/python scripts/corpus_progress.py data/corpus/default
 #: --stride 3`` (columns window_max_progress and in_stage_progress; other motion types are there too, unmeasured here)
-PROGRESS_CAPS = {"max": {"sit_down": 153, "lie_down": 225}, "in_stage": {"sit_down": 72, "lie_down": 153}}
+PROGRESS_CAPS = {"max": {"sit_down": 153, "lie_down": 225}, "in_stage": {"sit_down": 72, "lie_down": 153},
+                 "off": {}}
 
 
 class Cancelled(Exception):
@@ -146,7 +151,7 @@ class RolloutSettings:
     # "rules": the ablation without it — walks end by distance only, reach / release in the window of their
     # event (or fail after REACH_PATIENCE windows), other interactions after RULE_WINDOWS windows
     threads: int | None = 1  # torch intra-op threads (batch-1 windows: 1 thread 38 ms, 2 threads 72 ms measured)
-    progress_cap: str | None = None  # a PROGRESS_CAPS table: sit / lie down's generator progress capped (issue 12)
+    progress_cap: str | None = None  # None: the policy's progress_caps (policy.json); a PROGRESS_CAPS table ("off": none)
     rigid_skeleton: bool = True  # the output's frames fitted to the policy's skeleton (skeleton.fit_skeleton):
     # the output layer that keeps the bones and rigid groups (hands, chest, pelvis, head) of the training data,
     # while the generator's history stays its own frames as sampled; not a guide (it reads no scene and no
@@ -239,7 +244,8 @@ class RolloutEngine:
             raise UserError(f"speed {settings.speed_m:g} m per window is outside 0.1-{LOCOMOTION_LOOKAHEAD:g} "
                             "(what the policy was trained on); choose one in that range")
         if settings.progress_cap is not None and settings.progress_cap not in PROGRESS_CAPS:
-            raise UserError(f"progress_cap {settings.progress_cap!r} is not one of {', '.join(PROGRESS_CAPS)}")
+            raise UserError(f"progress_cap {settings.progress_cap!r} is not one of {', '.join(PROGRESS_CAPS)} "
+                            "(or None: the policy's own)")
         if settings.stage_end not in ("scheduler", "rules"):
             raise UserError(f"stage_end {settings.stage_end!r} is not 'scheduler' or 'rules'")
         if settings.threads is not None:
@@ -374,9 +380,11 @@ class RolloutEngine:
         return np.array([np.cos(psi), np.sin(psi)])
 
     def model_progress(self, stage: Stage, progress: int) -> int:
-        """The progress the generator is given: the count, capped by ``settings.progress_cap``'s table for the
-        motion types it names (``PROGRESS_CAPS``, the module docstring)."""
-        table = PROGRESS_CAPS.get(self.settings.progress_cap or "", {})
+        """The progress the generator is given: the count, capped for the motion types the policy's
+        ``progress_caps`` name (``settings.progress_cap`` None), by a ``PROGRESS_CAPS`` table's (its name),
+        or not at all ("off"); the module docstring."""
+        name = self.settings.progress_cap
+        table = self.policy.progress_caps if name is None else PROGRESS_CAPS.get(name, {})
         cap = table.get(stage.motion_type) if stage.kind != LOCOMOTION else None
         return progress if cap is None else min(progress, cap)
 

@@ -9,7 +9,11 @@ A folder may also route stage kinds to generators of their own (``policy.json``:
 ``generator.*``, "." the folder's own): the rollout samples a window of that kind from that generator
 and every other window from the folder's own. A motion type's route overrides its stage kind's (above:
 walks from ``stages/locomotion``, turns on the spot from the folder's own generator). All must share the window layout (frames, history, fps, joints) and
-the text encoder, since each one's history is the other's output. :func:`route_stage` writes a route."""
+the text encoder, since each one's history is the other's output. :func:`route_stage` writes a route.
+
+``policy.json`` may also cap the progress its generators are given per motion type
+(``{"progress_caps": {"sit_down": 126}}``: the largest at which 3 in 4 of the generator's training
+windows of that type still end inside their segment; ``RolloutEngine.model_progress``)."""
 
 from __future__ import annotations
 
@@ -24,7 +28,7 @@ import torch
 
 from hsi_sim import paths
 from hsi_sim.errors import UserError
-from hsi_sim.model.checkpoint import ROUTES, atomic_write_text, load_network, read_routes
+from hsi_sim.model.checkpoint import ROUTES, load_network, read_progress_caps, read_routes, write_policy_json
 from hsi_sim.model.generator import MotionGenerator
 from hsi_sim.model.stage_scheduler import StageScheduler
 from hsi_sim.model.text import TextEncoder, text_encoder
@@ -46,6 +50,8 @@ class Policy:
     start_pose: np.ndarray  # (28, 3) canonical standing pose the rollout starts from
     #: stage kind or motion type -> the generator its windows come from (``policy.json``); others: ``generator``
     stage_generators: dict[str, MotionGenerator] = field(default_factory=dict)
+    #: motion type -> the largest progress its generator is given (``policy.json``, ``RolloutEngine.model_progress``)
+    progress_caps: dict[str, int] = field(default_factory=dict)
 
     def generator_for(self, stage_kind: str, motion_type: str | None = None) -> MotionGenerator:
         """The generator that samples windows of ``stage_kind``: the motion type's route first (a turn on
@@ -125,10 +131,7 @@ def route_stage(folder: str | os.PathLike, stage_kind: str, source: str | os.Pat
             shutil.rmtree(target)
         tmp.rename(target)
         routes[stage_kind] = str(target.relative_to(folder))
-    if routes:
-        atomic_write_text(folder / ROUTES, json.dumps({"stage_generators": routes}, indent=1) + "\n")
-    elif (folder / ROUTES).is_file():
-        (folder / ROUTES).unlink()
+    write_policy_json(folder, stage_generators=routes)  # its other entries (progress caps) kept
     return target if source is not None else None
 
 
@@ -169,4 +172,5 @@ def load_policy(name_or_path: str | os.PathLike | None = None, sampler: str | No
         raise UserError(f"{pose_file} is missing or damaged ({e}); retrain or copy the policy folder again") from None
     if not np.isfinite(pose).all():
         raise UserError(f"{pose_file} holds NaN or infinite joint positions; retrain or copy the policy folder again")
-    return Policy(folder, generator, scheduler, stats, text_encoder(generator.cfg.text_encoder), pose, stage_generators)
+    return Policy(folder, generator, scheduler, stats, text_encoder(generator.cfg.text_encoder), pose, stage_generators,
+                  read_progress_caps(folder))

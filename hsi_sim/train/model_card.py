@@ -8,7 +8,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from hsi_sim.model.checkpoint import atomic_write_text, read_routes
+from hsi_sim.model.checkpoint import atomic_write_text, read_progress_caps, read_routes
 
 LICENCE = (
     "The default corpus is built from third-party motion capture: the Bandai-Namco Research Motion "
@@ -61,6 +61,11 @@ def write_model_card(folder: str | Path) -> Path:
                               json.loads(path.read_text()))
             if (sub / "SOURCE").is_file():
                 lines += [(sub / "SOURCE").read_text().strip(), ""]
+    caps = read_progress_caps(folder)
+    if caps:  # policy.json: what the rollout gives the generators as progress
+        lines += ["## Progress caps", "", "The rollout gives the generator at most this progress (30 fps frames from "
+                  "the stage's start) for these motion types (`policy.json`, `hsi-sim policy cap`):", ""]
+        lines += [f"- {motion}: {frames} frames ({frames / 30:.1f} s)" for motion, frames in caps.items()] + [""]
     notes = folder / "NOTES.md"
     if notes.is_file():  # what the files cannot say (e.g. where the training corpus lives now)
         lines += ["## Notes", "", notes.read_text().strip(), ""]
