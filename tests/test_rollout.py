@@ -291,10 +291,11 @@ def test_lift_guidance_raises_a_body_sunk_into_the_bed():
     assert g.lifted == 10
 
 
-def test_lift_guidance_takes_a_lying_hand_out_of_the_backrest():
-    """A body lying on the sofa with its right hand pressed ~9 cm deep into the backrest (its skin,
-    where the hand joints are nearly clear): the hand comes out with the arm's bones kept; the trunk,
-    the other arm, the standing frames and the history stay."""
+def test_lift_guidance_takes_a_lying_hand_out_of_the_backrest_and_the_feet_out_of_the_arm():
+    """A body lying straight on the sofa (its feet in the sofa's arm: the 1.70 m body does not fit)
+    with its right hand pressed ~9 cm deep into the backrest (its skin, where the hand joints are
+    nearly clear): the hand comes out and the knees bend the feet out, the bones of arm and legs kept;
+    the trunk, head and the other arm, the standing frames and the history stay."""
     from hsi_sim.checks.metrics import scene_sdf
     from hsi_sim.rollout.guidance import LiftGuidance, arm_reach
 
@@ -309,28 +310,34 @@ def test_lift_guidance_takes_a_lying_hand_out_of_the_backrest():
             pose[sk.INDEX[f"{side}_{name}"]] = top - (0.0, 0.0, drop)
     on_back = Rotation.from_euler("z", lie.facing + np.pi) * Rotation.from_euler("y", -np.pi / 2)
     lying = on_back.apply(pose) + lie.pos + (0.0, 0.0, 0.06)
-    assert not any(p.any() for p in g.hand_pushes(lying[None]).values())  # clear as it lies
+    pushes = g.limb_pushes(lying[None])
+    assert not pushes[("hand", "right")].any() and not pushes[("hand", "left")].any()  # the hands clear as it lies
+    assert max(np.linalg.norm(pushes[("foot", s)]) for s in ("left", "right")) > 0.02  # the feet in the arm
     knuckle = lying[sk.INDEX["right_index1"]]
     spot = next(p for r in np.linspace(0.02, 0.3, 15) for a in np.linspace(0, 2 * np.pi, 24, endpoint=False)
                 for p in [knuckle + r * np.array([np.cos(a), np.sin(a), 0.0])]
                 if -0.05 < scene_sdf(room.grid(), room.index.bounds, p[None])[0] < -0.03)
     pressed = arm_reach(lying, "right", spot)
-    assert np.linalg.norm(g.hand_pushes(pressed[None])["right"]) > 0.05  # its skin deep in the backrest
+    assert np.linalg.norm(g.limb_pushes(pressed[None])[("hand", "right")]) > 0.05  # its skin deep in the backrest
     standing = pose + (*room.walkable(0.4).to_xy(np.argwhere(room.walkable(0.4).walkable))[0],
                        BodyShape.default().rest[0, 2])
     motion = np.stack([standing] * 6 + [pressed] * 10)
     out = g(torch.tensor(motion.reshape(1, 16, -1), dtype=torch.float32), torch.tensor([1])).numpy().reshape(16, 28, 3)
     out = out.astype(np.float64)
     np.testing.assert_allclose(out[:6], motion[:6], atol=1e-5)  # history and standing frames untouched
-    arm = [sk.INDEX[n] for n in ("right_elbow", "right_wrist", "right_index1", "right_ring1")]
-    rest_of_body = [j for j in range(sk.NUM_JOINTS) if j not in arm]
+    limbs = [sk.INDEX[n] for n in ("right_elbow", "right_wrist", "right_index1", "right_ring1")]
+    limbs += [sk.INDEX[f"{s}_{n}"] for s in ("left", "right") for n in ("knee", "ankle", "foot")]
+    rest_of_body = [j for j in range(sk.NUM_JOINTS) if j not in limbs]
     np.testing.assert_allclose(out[6:, rest_of_body], motion[6:, rest_of_body], atol=1e-5)
+    bones = [("right_shoulder", "right_elbow"), ("right_elbow", "right_wrist"), ("right_wrist", "right_index1")]
+    bones += [(f"{s}_{a}", f"{s}_{b}") for s in ("left", "right") for a, b in (("hip", "knee"), ("knee", "ankle"),
+                                                                                ("ankle", "foot"))]
     for f in range(6, 16):
-        assert np.linalg.norm(g.hand_pushes(out[f:f + 1])["right"]) < 0.01  # out of the backrest
-        for a, b in (("right_shoulder", "right_elbow"), ("right_elbow", "right_wrist"), ("right_wrist", "right_index1")):
+        assert all(np.linalg.norm(p) < 0.01 for p in g.limb_pushes(out[f:f + 1]).values())  # out of the sofa
+        for a, b in bones:
             i, j = sk.INDEX[a], sk.INDEX[b]
             assert abs(np.linalg.norm(out[f, i] - out[f, j]) - np.linalg.norm(motion[f, i] - motion[f, j])) < 1e-4
-    assert g.hands_moved >= 10
+    assert g.limbs_moved >= 10
 
 
 def test_turn_guidance_pivots_on_the_spot_to_the_goal_heading():

@@ -147,24 +147,41 @@ def arm_reach(pose: np.ndarray, side: str, knuckle: np.ndarray, reach: float = 0
         idx = list(UPPER_BODY)
         out[idx] = (out[idx] - pivot) @ r.T + pivot
         wrist = np.asarray(knuckle, np.float64) - (out[k_] - out[w_])
-    # two-bone IK: shoulder fixed, wrist as near the wanted place as the arm allows
-    sh = out[s_]
-    d_vec = wrist - sh
+    wrist, elbow = two_bone(out[s_], wrist, out[e_], upper, fore)  # shoulder fixed
+    out[hand] += wrist - out[w_]
+    out[e_] = elbow
+    return out
+
+
+def two_bone(base: np.ndarray, end: np.ndarray, mid_old: np.ndarray, upper: float, lower: float
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """(end, middle joint) (3,), (3,) of a chain base -> middle -> end with bone lengths ``upper``,
+    ``lower`` (m): the end as near ``end`` as the chain reaches, the middle joint in the plane of base,
+    end and ``mid_old`` (the way it bent before)."""
+    d_vec = np.asarray(end, np.float64) - base
     d = float(np.linalg.norm(d_vec))
     dirn = d_vec / max(d, 1e-9)
-    d_ok = float(np.clip(d, abs(upper - fore) + 1e-4, upper + fore - 1e-4))
-    wrist = sh + dirn * d_ok
-    along = (upper ** 2 - fore ** 2 + d_ok ** 2) / (2.0 * d_ok)
+    d_ok = float(np.clip(d, abs(upper - lower) + 1e-4, upper + lower - 1e-4))
+    along = (upper ** 2 - lower ** 2 + d_ok ** 2) / (2.0 * d_ok)
     height = float(np.sqrt(max(upper ** 2 - along ** 2, 0.0)))
-    pole = out[e_] - sh
+    pole = mid_old - base
     pole = pole - (pole @ dirn) * dirn
     if np.linalg.norm(pole) < 1e-6:
         pole = np.cross(dirn, [0.0, 0.0, 1.0])
         pole = pole if np.linalg.norm(pole) > 1e-6 else np.array([1.0, 0.0, 0.0])
     pole = pole / np.linalg.norm(pole)
-    elbow = sh + dirn * along + pole * height
-    out[hand] += wrist - out[w_]
-    out[e_] = elbow
+    return base + dirn * d_ok, base + dirn * along + pole * height
+
+
+def leg_reach(pose: np.ndarray, side: str, ankle: np.ndarray) -> np.ndarray:
+    """``pose`` (28, 3) with the ``side`` ankle moved to ``ankle`` (3,) keeping every bone length: the
+    foot moves with it rigidly, the hip stays, the knee bends in the plane it bent in (two-bone IK)."""
+    out = np.asarray(pose, np.float64).copy()
+    h_, k_, a_, f_ = (sk.INDEX[f"{side}_{n}"] for n in ("hip", "knee", "ankle", "foot"))
+    thigh, shin = float(np.linalg.norm(out[k_] - out[h_])), float(np.linalg.norm(out[a_] - out[k_]))
+    new_ankle, knee = two_bone(out[h_], ankle, out[k_], thigh, shin)
+    out[f_] += new_ankle - out[a_]
+    out[a_], out[k_] = new_ankle, knee
     return out
 
 
@@ -305,8 +322,11 @@ class BodyGuidance(_SceneEdit):
 
 #: the bodies (skeleton indices) a lying body rests on: pelvis, spine, thighs
 LYING_ON = tuple(sk.INDEX[n] for n in ("pelvis", "spine1", "spine2", "spine3", "left_hip", "right_hip"))
-#: side -> the skin bodies of a lying body's hand and forearm (the forearm's body is the elbow's)
-LYING_HANDS = {side: (sk.INDEX[f"{side}_wrist"], sk.INDEX[f"{side}_elbow"]) for side in ("left", "right")}
+#: (limb, side) -> the skin bodies of a lying body's hand and forearm (the forearm's body is the elbow's), or
+#: foot and shin (the shin's body is the knee's)
+LYING_LIMBS = {(limb, side): tuple(sk.INDEX[f"{side}_{n}"] for n in names)
+               for limb, names in (("hand", ("wrist", "elbow")), ("foot", ("foot", "ankle", "knee")))
+               for side in ("left", "right")}
 
 
 class LiftGuidance(_SceneEdit):
@@ -323,22 +343,23 @@ class LiftGuidance(_SceneEdit):
     as its own). A vertical shift of the whole frame: the pose and its bone lengths are the model's;
     the trunk comes to rest on the surface, not above it.
 
-    Then the hands (``hands``): a lying body's hand pressed into the backrest or the sofa's arm beside
-    it (its skin up to 8 cm from the hand joints that :class:`HandGuidance` keeps out). Per lying frame
-    and side, the deepest skin point of the hand and forearm (``LYING_HANDS``) with d < 0 moves the
-    index knuckle by w_k (``margin`` − d) along the surface normal, the arm following with its bone
-    lengths kept (:func:`arm_reach`), ``hand_rounds`` times from the moved pose."""
+    Then the hands and feet (``limbs``): a lying body's hand pressed into the backrest or the sofa's
+    arm beside it (its skin up to 8 cm from the hand joints that :class:`HandGuidance` keeps out), a
+    foot of knees-up legs sunk into the seat. Per lying frame, limb and side, the deepest skin point of
+    the hand and forearm (foot and shin; ``LYING_LIMBS``) with d < 0 moves the index knuckle (the
+    ankle) by w_k (``margin`` − d) along the surface normal, the arm (leg) following with its bone
+    lengths kept (:func:`arm_reach`, :func:`leg_reach`), ``limb_rounds`` times from the moved pose."""
 
     def __init__(self, grid: OccupancyGrid, bounds: np.ndarray, mean: np.ndarray, std: np.ndarray,
                  history: int = 2, margin: float = 0.005, up: float = 0.7, max_lift: float = 0.15,
                  rounds: int = 4, sigma: float = 1.5, h_up: float = 0.85, h_down: float = 0.65,
-                 hands: bool = True, hand_rounds: int = 2) -> None:
+                 limbs: bool = True, limb_rounds: int = 2) -> None:
         super().__init__(grid, bounds, mean, std)
         self.history, self.margin, self.up, self.max_lift = int(history), float(margin), float(up), float(max_lift)
         self.rounds, self.sigma, self.h_up, self.h_down = int(rounds), float(sigma), float(h_up), float(h_down)
-        self.hands, self.hand_rounds = bool(hands), int(hand_rounds)
+        self.limbs, self.limb_rounds = bool(limbs), int(limb_rounds)
         self.lifted = 0  # frames lifted so far (a count for the episode record)
-        self.hands_moved = 0  # hands moved out of the furniture so far (frames × sides)
+        self.limbs_moved = 0  # hands and feet moved out of the furniture so far (frames × limbs)
 
     def rise(self, joints: np.ndarray) -> np.ndarray:
         """How far (F,) m world frames ``joints`` (F, 28, 3) must rise for their skin to clear what they lie on."""
@@ -354,16 +375,17 @@ class LiftGuidance(_SceneEdit):
         need = np.where(hit & (nz >= self.up), self.margin - d, 0.0)
         return np.minimum(need.max(axis=1), self.max_lift)
 
-    def hand_pushes(self, joints: np.ndarray) -> dict[str, np.ndarray]:
-        """side -> (F, 3) m: how far world frames ``joints`` (F, 28, 3) must move that hand for the
-        deepest skin point of its hand and forearm to clear the furniture by ``margin`` (0 where clear)."""
+    def limb_pushes(self, joints: np.ndarray) -> dict[tuple[str, str], np.ndarray]:
+        """(limb, side) -> (F, 3) m: how far world frames ``joints`` (F, 28, 3) must move that hand (or
+        foot) for the deepest skin point of it and its forearm (shin) to clear the furniture by
+        ``margin`` (0 where clear)."""
         from hsi_sim.corpus.clearance import skin_points
 
-        bodies = sorted({b for side in LYING_HANDS.values() for b in side})
+        bodies = sorted({b for mine in LYING_LIMBS.values() for b in mine})
         points, owner = skin_points(joints, bodies)  # (F, n, 3)
         d = scene_sdf(self.grid, self.bounds, points)
         out = {}
-        for side, mine in LYING_HANDS.items():
+        for key, mine in LYING_LIMBS.items():
             cols = np.flatnonzero(np.isin(owner, mine))
             k = cols[np.argmin(d[:, cols], axis=1)]  # (F,) the deepest point of this side
             deepest = d[np.arange(len(d)), k]
@@ -372,7 +394,7 @@ class LiftGuidance(_SceneEdit):
             if hit.any():
                 normal = sdf_and_normal(self.grid, self.bounds, points[np.flatnonzero(hit), k[hit]])[1]
                 push[hit] = (self.margin - deepest[hit])[:, None] * normal
-            out[side] = push
+            out[key] = push
         return out
 
     def __call__(self, x0: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
@@ -397,18 +419,20 @@ class LiftGuidance(_SceneEdit):
                 new[:, :, 2] += smooth[:, None]  # z is z in the canonical frame too
                 self.lifted += int((smooth > 1e-6).sum())
                 changed = True
-            for _ in range(self.hand_rounds if self.hands else 0):
+            for _ in range(self.limb_rounds if self.limbs else 0):
                 world = sk.from_frame(new[None], origin, yaw)[0]
                 down = np.flatnonzero(weight > 0)
-                pushes = self.hand_pushes(world[down])
+                pushes = self.limb_pushes(world[down])
                 moved = False
-                for side, push in pushes.items():
+                for (limb, side), push in pushes.items():
                     for f, p in zip(down, push):
                         if not p.any():
                             continue
-                        knuckle = world[f, sk.INDEX[f"{side}_index1"]] + weight[f] * p
-                        world[f] = arm_reach(world[f], side, knuckle)
-                        self.hands_moved += 1
+                        if limb == "hand":
+                            world[f] = arm_reach(world[f], side, world[f, sk.INDEX[f"{side}_index1"]] + weight[f] * p)
+                        else:
+                            world[f] = leg_reach(world[f], side, world[f, sk.INDEX[f"{side}_ankle"]] + weight[f] * p)
+                        self.limbs_moved += 1
                         moved = True
                 if not moved:
                     break
