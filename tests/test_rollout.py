@@ -517,6 +517,30 @@ def test_turns_route_apart_from_walks_and_carry_the_way_as_their_facing_goal(sce
     assert "turn" not in read_routes(own)
 
 
+def test_a_route_may_share_a_generator_the_folder_already_holds(tmp_path):
+    """``route_stage(P, "get_up", P/stages/lie_down)`` shares that copy (one folder on disk, one
+    generator loaded); the shared folder is neither replaced nor removed while another key uses it."""
+    from hsi_sim.model.checkpoint import read_routes
+    from hsi_sim.rollout.policy import load_policy, route_stage
+
+    own, lier = _tiny_folder(tmp_path / "own", 0), _tiny_folder(tmp_path / "lier", 1)
+    route_stage(own, "get_up", lier)  # first a copy of its own ...
+    route_stage(own, "lie_down", lier)
+    assert route_stage(own, "get_up", own / "stages" / "lie_down") == own / "stages" / "lie_down"
+    assert not (own / "stages" / "get_up").exists()  # ... removed once unused
+    assert read_routes(own) == {"get_up": own / "stages" / "lie_down", "lie_down": own / "stages" / "lie_down"}
+    policy = load_policy(own)
+    assert policy.generator_for("scene_interaction", "get_up") is policy.generator_for("scene_interaction", "lie_down")
+    assert len(policy.generators) == 2
+    for change in (lambda: route_stage(own, "lie_down", None), lambda: route_stage(own, "lie_down", lier)):
+        with pytest.raises(UserError, match="also takes the get_up windows"):
+            change()
+    assert (own / "stages" / "lie_down" / "generator.json").is_file()
+    route_stage(own, "get_up", None, inherit=True)
+    route_stage(own, "lie_down", None, inherit=True)
+    assert read_routes(own) == {} and not (own / "stages" / "lie_down").exists()
+
+
 def test_stage_routes_refuse_mismatched_layouts_and_outside_folders(tmp_path):
     from hsi_sim.rollout.policy import load_policy, route_stage
 

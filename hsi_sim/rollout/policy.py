@@ -99,22 +99,33 @@ def route_stage(folder: str | os.PathLike, stage_kind: str, source: str | os.Pat
     kind's) of the policy in ``folder`` to the generator of the policy folder ``source`` (its
     ``generator.*`` copied into ``folder/stages/KEY``), or to the folder's own generator (``source``
     None: a stage kind's route is removed, a motion type's is written as "."; ``inherit``: a motion
-    type's route is removed, so it follows its stage kind's). Checks the layouts match; writes
-    ``policy.json`` atomically."""
+    type's route is removed, so it follows its stage kind's). A ``source`` inside ``folder`` (e.g.
+    ``folder/stages/lie_down``, another key's generator) is shared, not copied; a folder that other keys
+    share is neither replaced nor removed (a UserError says which keys to route first). Checks the
+    layouts match; writes ``policy.json`` atomically."""
     folder = resolve_policy(folder)
     if not routable(stage_kind):
         raise UserError(f"{stage_kind!r} is not a stage kind ({', '.join(STAGES)}) or a motion type; choose one of "
                         "those")
     routes = {k: (str(v.relative_to(folder)) if v != folder else ".") for k, v in read_routes(folder).items()}
     target = folder / "stages" / stage_kind
+    src = None if source is None else resolve_policy(source)
+    inside = src is not None and src.resolve() != folder.resolve() and src.resolve().is_relative_to(folder.resolve())
+    sharing = [k for k, v in routes.items() if k != stage_kind and (folder / v).resolve() == target.resolve()]
+    if sharing and not inside:
+        raise UserError(f"{target} also takes the {', '.join(sharing)} windows; route "
+                        f"{' and '.join(sharing)} elsewhere first")
     if source is None:
         routes.pop(stage_kind, None)
         if stage_kind not in STAGES and not inherit:
             routes[stage_kind] = "."
         if target.is_dir():
             shutil.rmtree(target)
+    elif inside:  # a generator the folder already holds (another route's): shared, not copied
+        routes[stage_kind] = str(src.resolve().relative_to(folder.resolve()))
+        if target.is_dir() and target.resolve() != src.resolve() and not sharing:
+            shutil.rmtree(target)  # this key's own copy, now unused
     else:
-        src = resolve_policy(source)
         own = json.loads((folder / "generator.json").read_text())["config"]
         theirs = json.loads((src / "generator.json").read_text())["config"]
         differ = [k for k in LAYOUT if own.get(k) != theirs.get(k)]
@@ -132,7 +143,7 @@ def route_stage(folder: str | os.PathLike, stage_kind: str, source: str | os.Pat
         tmp.rename(target)
         routes[stage_kind] = str(target.relative_to(folder))
     write_policy_json(folder, stage_generators=routes)  # its other entries (progress caps) kept
-    return target if source is not None else None
+    return None if source is None else src if inside else target
 
 
 def load_policy(name_or_path: str | os.PathLike | None = None, sampler: str | None = None, steps: int | None = None,
@@ -146,14 +157,15 @@ def load_policy(name_or_path: str | os.PathLike | None = None, sampler: str | No
 
     generator = load(folder)
     stage_generators = {}
+    loaded = {folder.resolve(): generator}  # "." and shared folders: one object each (their guides once)
     for kind, sub in read_routes(folder).items():
-        if sub == folder:
-            stage_generators[kind] = generator  # "." : the folder's own, the same object (its guides once)
+        if sub.resolve() in loaded:
+            stage_generators[kind] = loaded[sub.resolve()]
             continue
         if not (sub / "generator.json").is_file():
             raise UserError(f"{folder / ROUTES} routes {kind} windows to {sub}, which holds no generator.json; "
                             "route it again with `hsi-sim policy route`")
-        stage_generators[kind] = load(sub)
+        stage_generators[kind] = loaded[sub.resolve()] = load(sub)
         differ = [k for k in LAYOUT if getattr(stage_generators[kind].cfg, k) != getattr(generator.cfg, k)]
         if differ:
             raise UserError(f"the {kind} generator in {sub} and the generator in {folder} differ in "
