@@ -5,7 +5,8 @@ kind. ``hsi-sim policy route POLICY --stage KIND --generator SOURCE`` copies SOU
 ``generator.*`` into ``POLICY/stages/KIND/`` and writes ``POLICY/policy.json``, so the rollout
 samples KIND windows from it (e.g. a walking generator with the interactions of another);
 ``--generator own`` routes KIND back to the folder's own generator. ``--stage`` may also name a motion type
-(e.g. ``turn``), whose route overrides its stage kind's; ``--generator inherit`` removes such a route. The
+(e.g. ``turn``), whose route overrides its stage kind's; ``--generator inherit`` removes such a route. A
+``--generator`` inside POLICY (``POLICY/stages/lie_down``) is shared rather than copied. The
 model card is rewritten. ``hsi-sim policy cap POLICY --stage MOTION --frames N`` caps the progress the
 generator is given for that motion type at N (30 fps frames from the stage's start; 0 removes the cap),
 kept in ``policy.json`` (``RolloutEngine.model_progress``)."""
