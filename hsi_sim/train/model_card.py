@@ -54,10 +54,13 @@ def write_model_card(folder: str | Path) -> Path:
             title = (f"{kind} (the windows of every stage kind not routed below"
                      f"{''.join(f'; and {k} windows' for k in own)})" if routed else kind)
             lines += _section(title, json.loads(path.read_text()))
-    for stage_kind, sub in routes.items():  # generators of their own for some stage kinds
+    shared: dict[Path, list[str]] = {}
+    for stage_kind, sub in routes.items():
+        shared.setdefault(sub, []).append(stage_kind)
+    for sub, kinds in shared.items():  # generators of their own for some stage kinds (one section per folder)
         path = sub / "generator.json"
         if sub != folder and path.is_file():
-            lines += _section(f"generator for {stage_kind} windows (`{sub.relative_to(folder)}`)",
+            lines += _section(f"generator for {' and '.join(kinds)} windows (`{sub.relative_to(folder)}`)",
                               json.loads(path.read_text()))
             if (sub / "SOURCE").is_file():
                 lines += [(sub / "SOURCE").read_text().strip(), ""]
