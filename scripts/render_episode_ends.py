@@ -19,8 +19,8 @@ from pathlib import Path
 import hsi_sim  # noqa: F401  (GL backend before mujoco)
 import numpy as np
 
-from hsi_sim.episode.record import load_episode
-from hsi_sim.render.video import FollowCamera, TrajectoryRenderer, caption, write_png
+from hsi_sim.episode.record import load_episode, scene_qpos
+from hsi_sim.render.video import FollowCamera, TrajectoryRenderer, caption_lines, write_png
 from hsi_sim.scene import load_scene
 
 
@@ -30,11 +30,7 @@ def tile(folder: Path, stage: str | None, offset: int, label: str | None) -> np.
     meta = json.loads((folder / "episode.json").read_text())
     with np.load(folder / "episode.npz") as z:
         scene = load_scene(str(z["scene"]))
-    data = scene.make_data()
-    q = np.repeat(data.qpos[None], ep.frames, axis=0)
-    q[:, scene.qpos_index] = ep.qpos
-    if ep.object_names:
-        q[:, scene.object_qpos_index(ep.object_names)] = ep.object_qpos
+    q = scene_qpos(scene, ep)
     frame, text = ep.frames - 1, " / ".join(meta.get("instructions", []))
     verdict = "success" if meta.get("success") else "failed"
     mine = [s for s in meta.get("stages", []) if stage is None or s["motion_type"] == stage]
@@ -46,10 +42,7 @@ def tile(folder: Path, stage: str | None, offset: int, label: str | None) -> np.
     with TrajectoryRenderer(scene.model, 480, 360, camera=FollowCamera(), track_body="humanoid/pelvis",
                             max_geom=40000, bounds=scene.index.bounds) as ren:
         img = ren.frame(q[frame], snap=True)
-    lines = [f"{label + ': ' if label else ''}{scene.name}: {text}"[:80]] + textwrap.wrap(verdict, 80)[:2]
-    for line in reversed(lines):
-        img = caption(np.concatenate([np.full((18,) + img.shape[1:], 255, img.dtype), img]), line)
-    return img
+    return caption_lines(img, [f"{label + ': ' if label else ''}{scene.name}: {text}"[:80]] + textwrap.wrap(verdict, 80)[:2])
 
 
 def main() -> None:

@@ -18,7 +18,7 @@ import numpy as np
 
 from hsi_sim import skeleton as sk
 from hsi_sim.checks.success import FINGER, HOLD_SPEED
-from hsi_sim.render.video import FollowCamera, TrajectoryRenderer, caption, write_png
+from hsi_sim.render.video import FollowCamera, TrajectoryRenderer, caption_lines, write_png
 from hsi_sim.scene import load_scene
 
 
@@ -56,10 +56,8 @@ def main() -> None:
             for k, name in ((rec["key_frame"], "reach end: farthest rest in the body frame"),
                             (old, "old: the arm's apex from the chest")):
                 img = ren.frame(q[min(k, len(q) - 1)], snap=True)
-                for text in reversed([f"{run.removeprefix('reaching-')}: {trial['text']}",
-                                      f"{name}: frame {k}, {d[k]:.3f} m"]):
-                    img = caption(np.concatenate([np.full((18,) + img.shape[1:], 255, img.dtype), img]), text)
-                tiles.append(img)
+                tiles.append(caption_lines(img, [f"{run.removeprefix('reaching-')}: {trial['text']}",
+                                                 f"{name}: frame {k}, {d[k]:.3f} m"]))
     rows = [np.concatenate(tiles[i: i + 2], axis=1) for i in range(0, len(tiles), 2)]
     write_png(np.concatenate(rows, axis=0), args.out)
 

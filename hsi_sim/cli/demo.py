@@ -53,12 +53,10 @@ def key_frames(scene, ep, path: Path, width: int, height: int) -> Path:
     """The last frame of each stage, captioned, three to a row, as a PNG."""
     import numpy as np
 
+    from hsi_sim.episode.record import scene_qpos
     from hsi_sim.render.video import FollowCamera, TrajectoryRenderer, caption, write_png
 
-    qpos = np.repeat(scene.make_data().qpos[None], ep.frames, axis=0)
-    qpos[:, scene.qpos_index] = ep.qpos
-    if ep.object_names:
-        qpos[:, scene.object_qpos_index(ep.object_names)] = ep.object_qpos
+    qpos = scene_qpos(scene, ep)
     stages = ep.meta["stages"] or [{"end_frame": ep.frames, "kind": "start", "text": ""}]
     with TrajectoryRenderer(scene.model, width, height, camera=FollowCamera(),
                             track_body="humanoid/pelvis", max_geom=40000, bounds=scene.index.bounds) as r:

@@ -55,6 +55,16 @@ class Episode:
         return len(self.joints)
 
 
+def scene_qpos(scene, ep: Episode) -> np.ndarray:
+    """(F, nq) qpos of the whole scene model for each episode frame: the scene's rest state with the
+    humanoid's and the moved objects' recorded poses put in."""
+    qpos = np.repeat(scene.make_data().qpos[None], ep.frames, axis=0)
+    qpos[:, scene.qpos_index] = ep.qpos
+    if ep.object_names:
+        qpos[:, scene.object_qpos_index(ep.object_names)] = ep.object_qpos
+    return qpos
+
+
 def file_mode() -> int:
     """The mode a plain ``open()`` would give a new file (0666 less the umask), not mkstemp's 0600."""
     umask = os.umask(0)

@@ -204,8 +204,8 @@ def _aggregate(out: Path, suites: list[str], wanted: dict) -> dict:
 
 def worst_picture(out: Path, suite: str, count: int = 6) -> Path | None:
     """``worst_<suite>.png``: the ``count`` worst runs of the suite's first row at their key frame."""
-    from hsi_sim.episode.record import load_episode
-    from hsi_sim.render.video import FollowCamera, TrajectoryRenderer, caption, write_png
+    from hsi_sim.episode.record import load_episode, scene_qpos
+    from hsi_sim.render.video import FollowCamera, TrajectoryRenderer, caption_lines, write_png
     from hsi_sim.scene import load_scene
 
     row = next(iter(ROWS[suite]))
@@ -216,18 +216,14 @@ def worst_picture(out: Path, suite: str, count: int = 6) -> Path | None:
     tiles = []
     for r in recs:
         scene = load_scene(r["scene"])
-        data = scene.make_data()
         if suite == "episodes":
             ep = load_episode(out / "episodes" / f"{r['id']}.{row}")
-            q = np.repeat(data.qpos[None], ep.frames, axis=0)
-            q[:, scene.qpos_index] = ep.qpos
-            if ep.object_names:
-                q[:, scene.object_qpos_index(ep.object_names)] = ep.object_qpos
+            q = scene_qpos(scene, ep)
             label = (f"{' / '.join(r['instructions'])}", f"{r.get('failed_stage')}: {r.get('reason') or r.get('error')}")
         else:
             with np.load(out / "tracks" / f"{r['id']}.{row}.npz") as z:
                 hq = z["qpos"].astype(np.float64)
-            q = np.repeat(data.qpos[None], len(hq), axis=0)
+            q = np.repeat(scene.make_data().qpos[None], len(hq), axis=0)
             q[:, scene.qpos_index] = hq
             label = (r["text"], f"Pene_max {r['pene_max']:.2f}, {r['distance_m']:.2f} m from the goal" if suite == "locomotion"
                      else f"{r['error_m']:.2f} m from the target where the reach ended")
@@ -235,9 +231,7 @@ def worst_picture(out: Path, suite: str, count: int = 6) -> Path | None:
                                 max_geom=40000, bounds=scene.index.bounds) as ren:
             img = ren.frame(q[min(r["key_frame"], len(q) - 1)], snap=True)
         lines = [f"{T.scene_key(r['scene'])}: {label[0]}"[:80]] + [label[1].split(" (rule")[0][i: i + 80] for i in (0, 80)]
-        for text in reversed(lines):  # one white strip per line, the first on top
-            img = caption(np.concatenate([np.full((18,) + img.shape[1:], 255, img.dtype), img]), text)
-        tiles.append(img)
+        tiles.append(caption_lines(img, lines))
     while len(tiles) % 3:
         tiles.append(np.full_like(tiles[0], 255))
     sheet = np.concatenate([np.concatenate(tiles[i: i + 3], axis=1) for i in range(0, len(tiles), 3)], axis=0)

@@ -170,6 +170,14 @@ def caption(image: np.ndarray, text: str, height: int = 18) -> np.ndarray:
     return np.asarray(pil)
 
 
+def caption_lines(image: np.ndarray, lines: list[str], height: int = 18) -> np.ndarray:
+    """The image with one white strip per line stacked above it, the first line on top."""
+    for text in reversed(lines):
+        strip = np.full((height,) + image.shape[1:], 255, image.dtype)
+        image = caption(np.concatenate([strip, image]), text, height)
+    return image
+
+
 def _tmp_path(path: Path) -> Path:
     return path.with_name(f".{path.stem}.partial{path.suffix}")
 

@@ -265,11 +265,9 @@ def render_episode(scene: Scene, ep: Episode, path: Path, width: int = 640, heig
     gets the number of frames encoded, also when a Ctrl-C stops the encoding (the MP4 keeps them)."""
     from hsi_sim.render.video import FollowCamera, TrajectoryRenderer, caption, write_mp4
 
-    data = scene.make_data()
-    qpos = np.repeat(data.qpos[None], ep.frames, axis=0)
-    qpos[:, scene.qpos_index] = ep.qpos
-    if ep.object_names:
-        qpos[:, scene.object_qpos_index(ep.object_names)] = ep.object_qpos
+    from hsi_sim.episode.record import scene_qpos
+
+    qpos = scene_qpos(scene, ep)
     texts = [s["text"] for s in ep.meta.get("stages", [])]
     label = [texts[k] if 0 <= k < len(texts) else "" for k in ep.stage]
     count = frames_written if frames_written is not None else []
