@@ -147,6 +147,8 @@ def test_corpus_build_refuses_a_seat_approach_without_a_sit_focus(capsys, tmp_pa
     code, _, err = run_cli(capsys, "corpus", "build", "--out", str(tmp_path / "c"), "--focus", "sit_down",
                            "--seat-approach", "10")
     assert_one_line_error(code, err, "--seat-approach 10", "30-180 degrees")
+    code, _, err = run_cli(capsys, "corpus", "build", "--out", str(tmp_path / "c"), "--seat-turn", "0.5")
+    assert_one_line_error(code, err, "--seat-turn", "--focus sit_down")
     assert not (tmp_path / "c").exists()  # refused before anything was written
 
 

@@ -141,6 +141,42 @@ def test_seat_approach_widens_where_focused_sits_start():
     assert angles[170.0].max() <= 170.5 and (angles[170.0] > 90.0).mean() >= 0.5
 
 
+def test_seat_turn_starts_focused_sits_at_headings_their_walk_did_not_choose():
+    """--seat-turn: focused sits first step round on the spot (a turn segment of their own) to a random
+    heading, so the sit-down starts facing elsewhere than the walk left it, and still sits; bad values
+    and builds without a sit focus are refused."""
+    from hsi_sim import skeleton as sk
+    from hsi_sim.corpus.build import SEAT_TURN_MIN, _source, build_one, seat_turn_share
+    from hsi_sim.errors import UserError
+
+    assert seat_turn_share(None, None) is None and seat_turn_share(0.7, ("sit_down",)) == 0.7
+    for bad in (0.0, 1.5):
+        with pytest.raises(UserError, match="--seat-turn .*above 0 and at most 1"):
+            seat_turn_share(bad, ("sit_down",))
+    with pytest.raises(UserError, match="add --focus sit_down"):
+        seat_turn_share(0.5, ("reach",))
+    assert _source(3, 7, ("sit_down",), None, None, 0.7).endswith("focus sit_down, 0.7 of sits turned first")
+
+    corpus = build_one(1, "living_room_01", seed=13, split="train", seconds=(60.0, 61.0), focus=["sit_down"],
+                       seat_turn=1.0)
+    seq, segs = corpus.sequences[0], corpus.segments
+    assert seq.source.endswith(", 1 of sits turned first")
+    assert all(a.end == b.start for a, b in zip(segs[:-1], segs[1:]))
+    turned = 0
+    for k, s in enumerate(segs):
+        if s.motion_type != "sit_down":
+            continue
+        before = segs[k - 1]
+        assert before.motion_type in ("turn", "walk") and s.key_frame is not None
+        if before.motion_type == "turn" and segs[k - 2].motion_type == "walk":
+            turned += 1
+            j = seq.joints[before.start: before.end]
+            h = np.unwrap(sk.heading(j))
+            assert abs(h[-1] - h[0]) >= SEAT_TURN_MIN - 1e-3  # the sit starts facing elsewhere ...
+            assert np.linalg.norm(j[:, sk.PELVIS, :2] - j[0, sk.PELVIS, :2], axis=1).max() < 0.3  # ... on the spot
+    assert turned >= 2
+
+
 def test_focused_sequence_favours_the_chosen_motion_types():
     from collections import Counter
 

@@ -28,6 +28,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     b.add_argument("--seat-approach", type=float, metavar="DEG",
                    help="with --focus sit_down: the widest angle off a seat's facing that the walk to it may end "
                         "at, 30-180 (default 75; 180: from beside and behind as well)")
+    b.add_argument("--seat-turn", type=float, metavar="SHARE",
+                   help="with --focus sit_down: the share (0-1] of sits that first turn on the spot to a random "
+                        "heading, so sit-downs start at every heading (default: none)")
     m = sub.add_parser("merge", help="concatenate corpora into one", description="Concatenate corpora (their "
                        "sequences, segments and arrays, in the order given) into one corpus folder.")
     m.add_argument("folders", type=Path, nargs="+", metavar="CORPUS", help="corpus folders, two or more")
@@ -70,17 +73,20 @@ def run(args: argparse.Namespace) -> int:
         print(f"{path}: {len(motions)} motion types")
         return 0
     if args.corpus_command == "build":
-        from hsi_sim.corpus.build import build_corpus, focus_motions, seat_approach_angle, seated_hold_range
+        from hsi_sim.corpus.build import (build_corpus, focus_motions, seat_approach_angle, seat_turn_share,
+                                          seated_hold_range)
         from hsi_sim.paths import mocap_root
 
         seat_approach_angle(args.seat_approach, focus_motions(args.focus))  # bad input is reported before anything else
+        seat_turn_share(args.seat_turn, focus_motions(args.focus))
         seated_hold_range(args.seated_hold)
         if mocap_root() is None:
             from hsi_sim.errors import UserError
 
             raise UserError("no motion data found; set HSI_SIM_MOCAP to the mocap folder (README, 'Motion data')")
         corpus = build_corpus(args.out, args.split, args.hours, args.seed, args.workers, args.generated,
-                              focus=args.focus, seated_hold=args.seated_hold, seat_approach=args.seat_approach)
+                              focus=args.focus, seated_hold=args.seated_hold, seat_approach=args.seat_approach,
+                              seat_turn=args.seat_turn)
     elif args.corpus_command == "merge":
         from hsi_sim.corpus.merge import merge_corpora
 

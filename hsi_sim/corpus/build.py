@@ -84,6 +84,8 @@ FOCUS_SHARE = 0.85
 #: SEAT_STANCE m in front of the sit target (seating.sit_target)
 SEAT_AROUND, SEAT_ANGLE, SEAT_WAY, SEAT_STANCE = (0.45, 0.9), math.radians(75.0), 0.08, 0.35
 SEAT_WAY_Z = (0.3, 0.55, 0.8, 1.05)
+#: focused sits with a seat turn (``--seat-turn``): no turn on the spot smaller than this (rad)
+SEAT_TURN_MIN = math.radians(15.0)
 #: focused sits: the deepest the seated shins and feet may be inside the furniture (m; else the sit is not taken)
 SEAT_LEGS_IN = 0.03
 #: focused lies: the walk ends up to LIE_ALONG m along the bed from beside the anchor
@@ -188,6 +190,7 @@ class SequenceBuilder:
     lie_side: dict[str, float] = field(default_factory=dict)  # focused lies: the side of each bed used last
     seated_hold: tuple[float, float] | None = None  # seconds seated at a sit-down's end (None: act.SEATED_HOLD)
     seat_angle: float = SEAT_ANGLE  # focused sits: the widest angle (rad) off the seat's facing a walk may end at
+    seat_turn: float = 0.0  # focused sits: the share that turn on the spot to a random heading before sitting
 
     def __post_init__(self) -> None:
         data = self.scene.make_data()
@@ -321,6 +324,8 @@ class SequenceBuilder:
             spot = front if self.nav.is_walkable(front) else self.nav.nearest_walkable(front, 0.4)
         if spot is None or not self.walk_to(spot, obj.category):
             return False
+        if self.focus is not None and self.seat_turn > 0.0 and self.rng.random() < self.seat_turn:
+            self._turn_on_spot(float(self.rng.uniform(-math.pi, math.pi)))
         seat = float(a.pos[2] - act.SIT_ABOVE)
         target = sit_target(self.scene.grid(), self.scene.index.bounds, a.pos, a.facing)  # deep seats: sit forward
         down = self._sit_clear_of_seat(target, a.facing, seat)
@@ -333,6 +338,16 @@ class SequenceBuilder:
         first = self._append(up)
         self._segment(first, up, "scene_interaction", self._texts("stand_up", obj.category), "stand", object=name)
         return True
+
+    def _turn_on_spot(self, yaw: float) -> None:
+        """Step round on the spot to face ``yaw`` (rad; ``interactions.turn``), a turn segment of its own,
+        so that the sit-down after it starts at a heading its walk did not choose (the rollout's walks
+        end at any heading beside a seat); nothing under SEAT_TURN_MIN."""
+        if abs((yaw - _yaw(self.pose) + math.pi) % (2 * math.pi) - math.pi) < SEAT_TURN_MIN:
+            return
+        piece = act.turn(self.pose, yaw, self.rng)
+        first = self._append(piece)
+        self._segment(first, piece, "locomotion", self._texts("turn"), "turned")
 
     def _seat_approach(self, a) -> np.ndarray | None:
         """Focused sits: a spot on the walkable map SEAT_AROUND m from sit anchor ``a``, within
@@ -761,31 +776,46 @@ def seat_approach_angle(degrees, focus: tuple[str, ...] | None) -> float | None:
     return float(degrees)
 
 
+def seat_turn_share(share, focus: tuple[str, ...] | None) -> float | None:
+    """``share`` (of focused sits that turn on the spot to a random heading before sitting, or None)
+    checked: 0-1, and only for a build focused on sit_down."""
+    if share is None:
+        return None
+    if not 0.0 < float(share) <= 1.0:
+        raise UserError(f"--seat-turn {float(share):g}: give the share of sits that turn first, above 0 and at most 1")
+    if not focus or "sit_down" not in focus:
+        raise UserError("--seat-turn shapes focused sits only; add --focus sit_down")
+    return float(share)
+
+
 def _source(seed: int, index: int, focus: tuple[str, ...] | None, seated_hold: tuple[float, float] | None = None,
-            seat_approach: float | None = None) -> str:
+            seat_approach: float | None = None, seat_turn: float | None = None) -> str:
     return (f"hsi-sim corpus build, seed {seed}, sequence {index}" + (f", focus {' '.join(focus)}" if focus else "")
             + (f", seated hold {seated_hold[0]:g}-{seated_hold[1]:g} s" if seated_hold else "")
-            + (f", seats approached within {seat_approach:g} deg" if seat_approach else ""))
+            + (f", seats approached within {seat_approach:g} deg" if seat_approach else "")
+            + (f", {seat_turn:g} of sits turned first" if seat_turn else ""))
 
 
 def build_one(index: int, scene: str, seed: int, split: str, seconds: tuple[float, float] = (60.0, 180.0),
-              focus=None, seated_hold=None, seat_approach=None) -> Corpus:
+              focus=None, seated_hold=None, seat_approach=None, seat_turn=None) -> Corpus:
     """Sequence ``index`` (deterministic in (seed, index)) as a one-sequence corpus; ``focus``:
     motion types to favour (:func:`focus_motions`; None: the default mix); ``seated_hold``: (lo, hi)
     seconds seated at the end of each sit-down (None: ``interactions.SEATED_HOLD``);
     ``seat_approach``: the widest angle (deg) off a seat's facing a focused sit's walk ends at
-    (:func:`seat_approach_angle`; None: SEAT_ANGLE)."""
+    (:func:`seat_approach_angle`; None: SEAT_ANGLE); ``seat_turn``: the share of focused sits that first
+    turn on the spot to a random heading (:func:`seat_turn_share`; None: none)."""
     focus, seated_hold = focus_motions(focus), seated_hold_range(seated_hold)
-    seat_approach = seat_approach_angle(seat_approach, focus)
+    seat_approach, seat_turn = seat_approach_angle(seat_approach, focus), seat_turn_share(seat_turn, focus)
     rng = np.random.default_rng([seed, index])
     db = _database()
     builder = SequenceBuilder(load_scene(scene), db, rng, text_split="train" if split == "train" else "all",
                               focus=focus, seated_hold=seated_hold,
-                              seat_angle=math.radians(seat_approach) if seat_approach else SEAT_ANGLE)
+                              seat_angle=math.radians(seat_approach) if seat_approach else SEAT_ANGLE,
+                              seat_turn=seat_turn or 0.0)
     seq, segs = builder.build(float(rng.uniform(*seconds)))
     seq.name = f"{Path(scene).stem}_{index:05d}"
     seq.scene = scene  # the reference it was loaded by: a library name, or a generated room's path
-    seq.source = _source(seed, index, focus, seated_hold, seat_approach)
+    seq.source = _source(seed, index, focus, seated_hold, seat_approach, seat_turn)
     return Corpus([seq], segs, {})
 
 
@@ -804,8 +834,9 @@ def _shard(out: Path, index: int) -> Path:
 
 
 def _build_shard(args: tuple) -> tuple[int, float]:
-    index, scene, seed, split, out, focus, seated_hold, seat_approach = args
-    corpus = build_one(index, scene, seed, split, focus=focus, seated_hold=seated_hold, seat_approach=seat_approach)
+    index, scene, seed, split, out, focus, seated_hold, seat_approach, seat_turn = args
+    corpus = build_one(index, scene, seed, split, focus=focus, seated_hold=seated_hold, seat_approach=seat_approach,
+                       seat_turn=seat_turn)
     corpus.save(_shard(Path(out), index))
     return index, corpus.sequences[0].frames / FPS
 
@@ -824,7 +855,7 @@ def focus_scenes(scenes: list[str], focus: tuple[str, ...], seed: int) -> list[s
 
 def build_corpus(out: str | os.PathLike, split: str = "train", hours: float = 1.0, seed: int = 0, workers: int = 1,
                  generated: int = 8, progress: bool = True, focus=None, seated_hold=None,
-                 seat_approach=None) -> Corpus:
+                 seat_approach=None, seat_turn=None) -> Corpus:
     """Build sequences until ``hours`` of motion exist (shards under ``out/shards`` are kept, so an
     interrupted build resumes where it stopped), then merge them into ``out`` (index.json +
     arrays.npz). Sequence i uses scene i mod len(scenes) and the random stream (seed, i).
@@ -835,8 +866,9 @@ def build_corpus(out: str | os.PathLike, split: str = "train", hours: float = 1.
     ``seated_hold`` ((lo, hi) s, :func:`seated_hold_range`): how long each sit-down stays seated
     before its stand-up (None: the clip's own 0.8-1.4 s). ``seat_approach`` (deg,
     :func:`seat_approach_angle`): focused sits' walks end within it of the seat's facing (None:
-    SEAT_ANGLE). Shards of other settings (seed, focus, seated hold, seat approach) in ``out`` are
-    refused."""
+    SEAT_ANGLE). ``seat_turn`` (:func:`seat_turn_share`): that share of focused sits turns on the spot
+    to a random heading before sitting. Shards of other settings (seed, focus, seated hold, seat approach,
+    seat turn) in ``out`` are refused."""
     from concurrent.futures import ProcessPoolExecutor
 
     from tqdm import tqdm
@@ -846,7 +878,7 @@ def build_corpus(out: str | os.PathLike, split: str = "train", hours: float = 1.
     if hours <= 0 or workers < 1:
         raise UserError("--hours must be positive and --workers at least 1")
     focus, seated_hold = focus_motions(focus), seated_hold_range(seated_hold)
-    seat_approach = seat_approach_angle(seat_approach, focus)
+    seat_approach, seat_turn = seat_approach_angle(seat_approach, focus), seat_turn_share(seat_turn, focus)
     out = Path(out)
     try:
         (out / "shards").mkdir(parents=True, exist_ok=True)
@@ -859,7 +891,7 @@ def build_corpus(out: str | os.PathLike, split: str = "train", hours: float = 1.
     for shard in sorted((out / "shards").glob("[0-9]*")):
         if (shard / "index.json").is_file():
             seq = Corpus.load(shard).sequences[0]
-            if seq.source != _source(seed, int(shard.name), focus, seated_hold, seat_approach):
+            if seq.source != _source(seed, int(shard.name), focus, seated_hold, seat_approach, seat_turn):
                 raise UserError(f"{shard} was built by another build ({seq.source}); use another --out or the same settings")
             done[int(shard.name)] = seq.frames / FPS
     target = hours * 3600.0
@@ -873,7 +905,7 @@ def build_corpus(out: str | os.PathLike, split: str = "train", hours: float = 1.
                 while len(batch) < max(workers, 1) * 2:
                     if index not in done:
                         batch.append((index, scenes[index % len(scenes)], seed, split, str(out), focus, seated_hold,
-                                      seat_approach))
+                                      seat_approach, seat_turn))
                     index += 1
                 for i, seconds in pool.map(_build_shard, batch):
                     done[i] = seconds
@@ -882,7 +914,7 @@ def build_corpus(out: str | os.PathLike, split: str = "train", hours: float = 1.
                         break
     finally:
         bar.close()
-    return merge_shards(out, split, seed, focus, seated_hold, seat_approach)
+    return merge_shards(out, split, seed, focus, seated_hold, seat_approach, seat_turn)
 
 
 class _Serial:
@@ -899,9 +931,10 @@ class _Serial:
 
 
 def merge_shards(out: Path, split: str, seed: int, focus: tuple[str, ...] | None = None,
-                 seated_hold: tuple[float, float] | None = None, seat_approach: float | None = None) -> Corpus:
+                 seated_hold: tuple[float, float] | None = None, seat_approach: float | None = None,
+                 seat_turn: float | None = None) -> Corpus:
     """All shards under ``out/shards`` as one corpus saved in ``out`` (meta: split, seed, hours,
-    licence, and the focus / seated hold / seat approach of a build that set them)."""
+    licence, and the focus / seated hold / seat approach / seat turn of a build that set them)."""
     sequences, segments = [], []
     for shard in sorted((out / "shards").glob("[0-9]*")):
         if not (shard / "index.json").is_file():
@@ -918,6 +951,8 @@ def merge_shards(out: Path, split: str, seed: int, focus: tuple[str, ...] | None
         corpus.meta["seated_hold_s"] = list(seated_hold)
     if seat_approach:
         corpus.meta["seat_approach_deg"] = seat_approach
+    if seat_turn:
+        corpus.meta["seat_turn"] = seat_turn
     corpus.meta["hours"] = round(corpus.hours, 4)
     corpus.save(out)
     return corpus
