@@ -778,7 +778,7 @@ def seat_approach_angle(degrees, focus: tuple[str, ...] | None) -> float | None:
 
 def seat_turn_share(share, focus: tuple[str, ...] | None) -> float | None:
     """``share`` (of focused sits that turn on the spot to a random heading before sitting, or None)
-    checked: 0-1, and only for a build focused on sit_down."""
+    checked: above 0 and at most 1, and only for a build focused on sit_down."""
     if share is None:
         return None
     if not 0.0 < float(share) <= 1.0:
