@@ -750,3 +750,33 @@ def test_a_reach_is_judged_by_the_hand_that_reaches_the_planned_one_first(scene,
     res = StageResult(touch, start=0, hand="right")
     engine._objects(state, touch, fine, 50, res)
     assert res.hand == "right"
+
+
+def test_a_sit_whose_seat_faces_away_starts_by_turning_its_back_to_the_seat(scene, tiny_policy, monkeypatch):
+    """Standing face to the seat (its facing 180 deg from the heading) a sit first turns on the spot:
+    windows with the turn text, each given the seat's facing as its facing goal (cos, sin in the
+    window's frame); already facing the seat's way, or with ``turn_first`` off, it does not."""
+    from hsi_sim.rollout import engine as eng
+
+    sofa = scene.index.objects["sofa_0"]
+    seat = next(a for a in sofa.anchors if a.kind == "sit")
+    stand = seat.pos[:2] + 0.7 * np.array([np.cos(seat.facing), np.sin(seat.facing)])  # in front of the seat
+    sit = Stage("scene_interaction", "sit_down", "sit on the sofa", target="sofa_0", pelvis_goal=seat.pos[:2],
+                anchor="sit", anchor_site=seat.name)
+    calls = []
+    real = tiny_policy.generator.sample
+    monkeypatch.setattr(tiny_policy.generator, "sample", lambda *a, **k: calls.append(
+        (bool(a[1]["has_facing_goal"][0]), a[1]["facing_goal"][0].numpy().copy())) or real(*a, **k))
+    for heading, turn_first, turns in ((seat.facing + np.pi, True, True), (seat.facing, True, False),
+                                       (seat.facing + np.pi, False, False)):
+        calls.clear()
+        engine = RolloutEngine(scene, tiny_policy, RolloutSettings(seed=0, max_windows=1, turn_first=turn_first))
+        state = engine.begin(_pose_at(stand, heading))
+        res = engine.run_stage(state, sit)
+        assert (1 <= res.turn_windows <= eng.TURN_WINDOWS) if turns else res.turn_windows == 0
+        assert res.windows == res.turn_windows + 1 and len(calls) == res.windows
+        hist = np.stack(state.joints10[:engine.cfg.history])
+        yaw = float(sk.canonical_transform(hist[None])[1][0])
+        psi = seat.facing - yaw  # the first window's frame: the start pose's heading
+        has, facing = calls[0]
+        assert has and facing == pytest.approx([np.cos(psi), np.sin(psi)], abs=1e-5)

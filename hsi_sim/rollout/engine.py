@@ -9,8 +9,9 @@ on the walkable map's path still ahead, ``navigation.steering_point``, length mi
 direction to the stage's goal, length min(distance, ``speed_m``)); a walk whose way lies behind
 first turns on the spot (``_turn``), as every corpus walk starts facing its path (each turn window
 given the way ahead's direction as its facing goal, as the corpus's turns carry the heading they end
-in, and sampled from the generator the policy routes turns to); the
-generator samples the window (history kept exactly, hand-penetration guidance in the last
+in, and sampled from the generator the policy routes turns to), and a sit whose seat faces
+``TURN_BEFORE_SIT`` or more away from the heading first turns its back to the seat (``_turn_to``
+the seat's facing: the model alone leaves big turns half made); the generator samples the window (history kept exactly, hand-penetration guidance in the last
 denoising steps, the standing body of locomotion / reach / release shifted out of furniture
 (``guidance.BodyGuidance``), and for reach / release the predicted hand pulled onto its target there,
 ``guidance.ReachGuidance``, and for sit / lie down the lowered body onto its pelvis goal,
@@ -98,6 +99,7 @@ REACH_PATIENCE = 4  # reach / release: windows before p >= threshold without the
 RULE_WINDOWS = 3  # stage_end "rules": other interactions end after this many windows (4.2 s)
 TURN_WINDOWS = 3  # at most this many windows per turn on the spot
 TURN_MID_WALK = np.deg2rad(100.0)  # a walk whose way gets this far off the heading turns again
+TURN_BEFORE_SIT = np.deg2rad(90.0)  # a sit whose seat faces this far from the heading starts with a turn on the spot
 MAX_TURN_WINDOWS = 9  # turning windows per locomotion stage, at most
 TURNED = np.deg2rad(20.0)  # facing the way within this ends the turn
 ON_TARGET_M = 0.02  # m: a hand this close grasps at once (else at its closest approach)
@@ -144,7 +146,8 @@ class RolloutSettings:
     seat_facing: bool = True  # ... and turn it to the anchor's facing (seated) / along its axis (lying)
     body_guidance: bool = True  # shift the standing body out of furniture (guidance.BodyGuidance)
     lift_guidance: bool = True  # lift the lying body out of the bed it sinks into (guidance.LiftGuidance)
-    turn_first: bool = True  # turn on the spot before (and during) a walk whose way lies behind (RolloutEngine._turn)
+    turn_first: bool = True  # turn on the spot before (and during) a walk whose way lies behind, and before a sit
+    # whose seat faces away from the heading (RolloutEngine._turn, _turn_to)
     turn_guidance: bool = True  # TurnGuidance sets the amount and side of those turns (else the model alone turns)
     scene_token: bool = True  # False: the model's scene token zeroed in every window (guides still see the scene)
     stage_end: str = "scheduler"  # "scheduler": the learned stage scheduler ends stages (with the rules below);
@@ -440,6 +443,9 @@ class RolloutEngine:
         self._current = res  # the stage in progress, kept in the record when interrupted
         if turning:
             self._turn(state, stage, path, res, TURN_BEFORE_WALK)
+        seat = self._anchors.get(stage.anchor_site or "") if stage.motion_type == "sit_down" else None
+        if seat is not None and s.turn_first:  # back to the seat first: the sit is left a step back and down
+            self._turn_to(state, stage, float(seat.facing), res, TURN_BEFORE_SIT)
         max_windows = max(1, int(np.ceil(limit_s * self.cfg.fps / (self.cfg.frames - self.cfg.history))))
         if s.max_windows is not None:
             max_windows, limit_s = s.max_windows, s.max_windows * (self.cfg.frames - self.cfg.history) / self.cfg.fps
@@ -513,17 +519,19 @@ class RolloutEngine:
     def _turn(self, state: RolloutState, stage: Stage, path: np.ndarray, res: StageResult, threshold: float) -> None:
         """Turn on the spot when the way to go is ``threshold`` rad or more off the heading, as the
         corpus does before its walks (their windows all start facing the path; the model alone
-        dithers with its goal behind it): windows with the corpus's turn text and
-        ``guidance.TurnGuidance``, until facing within ``TURNED`` (at most ``TURN_WINDOWS``); they
-        count towards ``res`` (``res.turn_windows``)."""
-        last = state.joints10[-1]
-        pelvis = last[sk.PELVIS, :2]
+        dithers with its goal behind it): :meth:`_turn_to` the way ahead's direction."""
+        pelvis = state.joints10[-1][sk.PELVIS, :2]
         ahead = steering_point(self.nav, pelvis, path, self.settings.lookahead_m, self.settings.speed_m) - pelvis
-        if float(np.linalg.norm(ahead)) < 0.1:
-            return
-        want = float(np.arctan2(ahead[1], ahead[0]))
+        if float(np.linalg.norm(ahead)) >= 0.1:
+            self._turn_to(state, stage, float(np.arctan2(ahead[1], ahead[0])), res, threshold)
+
+    def _turn_to(self, state: RolloutState, stage: Stage, want: float, res: StageResult, threshold: float) -> None:
+        """Turn on the spot to face ``want`` (rad, world) when the heading is ``threshold`` rad or more off
+        it: windows with the corpus's turn text, ``want`` as their facing goal, and
+        ``guidance.TurnGuidance`` (with guides), until facing within ``TURNED`` (at most ``TURN_WINDOWS``);
+        they count towards ``res`` (``res.turn_windows``)."""
         off = lambda pose: abs(float((want - sk.heading(pose) + np.pi) % (2 * np.pi) - np.pi))  # noqa: E731
-        if off(last) < threshold:
+        if off(state.joints10[-1]) < threshold:
             return
         turn = Stage(LOCOMOTION, "turn", TEMPLATES["turn"][0], hand=stage.hand, need_scene=stage.need_scene)
         text = self.policy.text.encode([turn.text])[0]
