@@ -9,6 +9,7 @@ from hsi_sim.corpus.seating import sit_target
 from hsi_sim.errors import UserError
 from hsi_sim.planner.decompose import Decomposer, Ref, RuleDecomposer, decompose, steps_from_json
 from hsi_sim.planner.grounding import LIST_NAMES, THRESHOLD
+from hsi_sim.planner.placing import TOUCH_M
 from hsi_sim.planner.planner import APPROACH_NEAR, REACH_ARRIVE, Planner, stage_text
 from hsi_sim.planner.stages import CharacterState
 from hsi_sim.scene import load_scene
@@ -260,10 +261,52 @@ def test_put_down_avoids_objects_already_on_the_surface(living):
     vase[:3] = free  # the vase stands exactly where the remote would go
     living.set_object_poses({"vase_0": vase})
     moved = living.plan("put it on the side table", first.final_state).stages[-1].hand_goal
-    gap = float(np.linalg.norm(moved[:2] - vase[:2]))
-    assert gap > living._radius("remote_0") + living._radius("vase_0")
+    assert float(np.linalg.norm(moved[:2] - vase[:2])) > 0.05
+    rest = living._initial_pose["remote_0"]
+    assert _depth_at_any_yaw(living, "remote_0", moved, rest) <= TOUCH_M  # into neither the vase nor the mug
+    assert _depth_at_any_yaw(living, "remote_0", free, rest) > TOUCH_M  # where it went before, it would be
     place = living.scene.index.objects["side_table_0"].anchor("place")
     assert np.all(np.abs(moved[:2] - place.pos[:2]) <= 0.7 * place.size[:2] + 1e-9) and moved[2] == free[2]
+    living.reset()
+
+
+def _depth_at_any_yaw(planner, name, at, rest):
+    """The deepest contact (m) of ``name`` standing as it rests at ``at`` (3,), over the YAWS the room search tries."""
+    from scipy.spatial.transform import Rotation
+
+    from hsi_sim.planner.placing import YAWS
+    from hsi_sim.scene.contact import penetration
+
+    turn = Rotation.from_quat(rest[3:], scalar_first=True)
+    return max(penetration(planner.scene, name, np.r_[at, (Rotation.from_euler("z", a) * turn).as_quat(
+        scalar_first=True)], planner.object_pose) for a in YAWS)
+
+
+def test_a_put_down_needs_room_on_the_surface(living):
+    """A side table the box covers has no room for the vase: the plan stops with one line that says so
+    (and what to do); the bookshelf's shelves have room for the box between their sides, and the
+    point the search gives puts it into nothing there; the eval samples only put-downs with room."""
+    from hsi_sim.eval.trials import _candidates
+    from hsi_sim.planner.placing import has_room
+
+    table = living.scene.index.objects["side_table_0"].anchor("place")
+    box, mug = living.object_pose["box_0"].copy(), living.object_pose["mug_0"].copy()
+    box[:3] = (*table.pos[:2], table.pos[2] + 0.001)
+    mug[:3] = (0.0, -0.6, 0.43)
+    living.set_object_poses({"box_0": box, "mug_0": mug})
+    first = living.plan("grab the cup", standing(1.5, 0.5))
+    with pytest.raises(UserError, match=r"no room for the cup on the side table \(side_table_0\).*clear it first"):
+        living.plan("put it on the side table", first.final_state)
+    assert not has_room(living.scene, "cup_0", "side_table_0", living.object_pose)
+    living.reset()
+    assert has_room(living.scene, "cup_0", "side_table_0", living.object_pose)
+    first = living.plan("grab the box", standing(1.5, 0.5))
+    put = living.plan("put it on the bookshelf", first.final_state).stages[-1]
+    assert put.support == "bookshelf_0"
+    assert _depth_at_any_yaw(living, "box_0", put.hand_goal, living._initial_pose["box_0"]) <= TOUCH_M
+    living.reset()
+    pairs = {tuple(p) for p, _xy in _candidates(living.scene, "pick_and_place")}
+    assert (("pick_up", "cup"), ("put_on", "side_table")) in pairs
 
 
 def test_explicit_goals_override_grounding(living):

@@ -22,6 +22,7 @@ from hsi_sim.checks.surface import SurfacePoints, world_points
 from hsi_sim.errors import UserError
 from hsi_sim.humanoid.model import Humanoid
 from hsi_sim.scene import format as fmt
+from hsi_sim.scene.contact import humanoid_geoms
 from hsi_sim.scene.loader import Scene
 from hsi_sim.scene.occupancy import OccupancyGrid
 from hsi_sim.threads import thread_map
@@ -150,12 +151,6 @@ def _owners(model: mujoco.MjModel) -> list[str]:
     roots = _root_bodies(model)
     return [model.body(int(roots[b])).name if b else (model.geom(g).name or f"geom {g}")
             for g, b in enumerate(model.geom_bodyid)]
-
-
-def humanoid_geoms(model: mujoco.MjModel) -> np.ndarray:
-    """Boolean mask (ngeom,) of the humanoid's geoms (bodies named with the humanoid prefix)."""
-    names = [model.body(int(b)).name for b in model.geom_bodyid]
-    return np.array([n.startswith(fmt.HUMANOID_PREFIX) for n in names], dtype=bool)
 
 
 def contact_report(scene: Scene, qpos: np.ndarray, object_names: tuple[str, ...] = (),

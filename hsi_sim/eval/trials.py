@@ -12,7 +12,8 @@ so the tables count them instead of dropping them silently.
   0.45–1.5 m from the target (x, y), its heading the direction to the target turned by a uniform
   ±90° (not necessarily facing it); the hand on the target's side;
 - episodes: instruction types walk, sit, lie, get_up (sit or lie, then get up), pick_up,
-  pick_and_place, multi_step (pick up, then sit); the instruction drawn from all of the corpus's
+  pick_and_place (onto a surface of another category with free room for the object,
+  ``planner.placing.has_room``), multi_step (pick up, then sit); the instruction drawn from all of the corpus's
   phrasings of that type, held-out ones included; the start 1.5–4 m from the target, any heading.
 """
 
@@ -183,12 +184,16 @@ def _candidates(scene, kind: str) -> list[tuple[list[str], np.ndarray]]:
                 + [([("lie_down", o.category), ("get_up", o.category)], centre(o)) for o in beds])
     if kind == "pick_up":
         return [([("pick_up", o.category)], centre(o)) for o in grasp]
-    if kind == "pick_and_place":
+    if kind == "pick_and_place":  # onto another surface that has room for it (planner.placing.has_room)
+        from hsi_sim.planner.placing import has_room, scene_object_poses
+
+        data = scene.make_data()
+        poses = scene_object_poses(scene, data)
         out = []
         for x in grasp:
             for y in supports:
                 under = np.all(x.aabb[0, :2] >= y.aabb[0, :2] - 0.02) and np.all(x.aabb[1, :2] <= y.aabb[1, :2] + 0.02)
-                if not under and y.category != x.category:
+                if not under and y.category != x.category and has_room(scene, x.name, y.name, poses, data):
                     out.append(([("pick_up", x.category), ("put_on", y.category)], centre(x)))
         return out
     if kind == "multi_step":
@@ -221,7 +226,8 @@ def episode_trials(scenes: list[str], total: int, seed: int, kinds: tuple[str, .
     loaded = {ref: load_scene(ref) for ref in scenes}
     out = []
     for kk, kind in enumerate(kinds):
-        able = [ref for ref in scenes if _candidates(loaded[ref], kind)]
+        options_of = {ref: _candidates(loaded[ref], kind) for ref in scenes}
+        able = [ref for ref in scenes if options_of[ref]]
         if not able:
             out += [{"suite": "episodes", "id": f"episodes-{kind}-{i}", "kind": kind, "scene": None, "seed": seed + i,
                      "skipped": f"no scene among {len(scenes)} has what '{kind}' needs"} for i in range(total)]
@@ -229,8 +235,7 @@ def episode_trials(scenes: list[str], total: int, seed: int, kinds: tuple[str, .
         rng = np.random.default_rng([seed, 300 + kk])
         for i in range(total):
             ref = able[i % len(able)]
-            scene = loaded[ref]
-            options = _candidates(scene, kind)
+            scene, options = loaded[ref], options_of[ref]
             parts, target = options[int(rng.integers(len(options)))]
             a = _spot(scene, rng, target, *EPISODE_START_M)
             tid = f"episodes-{kind}-{i}"

@@ -16,9 +16,10 @@ sits or lies and the step needs its feet:
   point at the object's current pose, hand = right unless the grasp point is more than
   CLEARLY_LEFT m to the left of the arrival heading;
 - put X on Y: carry to a cell 0.45-0.75 m from Y's place anchor (the one nearest COMFORT_Z m
-  high), release put_down with hand_goal = the surface point nearest the spot, clipped to 0.7 of
-  the half extents and to PLACE_MARGIN_M inside where the rollout lets go, z = surface + the
-  object's base offset + 2 mm (``SequenceBuilder.put_away`` without its jitter); carry X to Y =
+  high that has free room for X), release put_down with hand_goal = the free surface point nearest
+  the spot (``placing.free_place_point``: X as it rests, at any yaw, goes into nothing there;
+  z = surface + the object's base offset + 2 mm); a Y without room gives way to another of its
+  kind with room, else a one-line error (clear it first or name another surface); carry X to Y =
   pick up when needed + put (a carry walk only, when Y has no surface); touch X: reach "reach" to X's place anchor (or top) + 1 cm;
 - in-place actions with an object (drink, read, use the remote ...): pick the object up if it
   is not in hand, then hand_held (need_scene False); gestures: hand_held, need_scene False, after
@@ -46,12 +47,13 @@ from hsi_sim.corpus.seating import sit_target
 from hsi_sim.errors import UserError
 from hsi_sim.planner.decompose import Decomposer, Ref, RuleDecomposer, Step
 from hsi_sim.planner.grounding import Grounder, footprint_distance, object_list, word
+from hsi_sim.planner.placing import free_place_point, scene_object_poses
 from hsi_sim.planner.stages import CharacterState, Plan, Stage
 from hsi_sim.rotations import quat_to_matrix
 from hsi_sim.scene import Scene
 from hsi_sim.scene.loader import Anchor, SceneObject
-from hsi_sim.vocabulary.actions import (GESTURE_CLEARANCE, GESTURES, HAND_HELD_ACTIONS, OVER_SURFACE_M, PLACE_MARGIN_M,
-                                       PLAN_CLEARANCE, TEXT_KEY)
+from hsi_sim.vocabulary.actions import (GESTURE_CLEARANCE, GESTURES, HAND_HELD_ACTIONS, PLAN_CLEARANCE,
+                                       TEXT_KEY)
 from hsi_sim.vocabulary.texts import HELD_OUT_EVERY, TEMPLATES
 
 SEAT_FRONT = 0.6  # m in front of a sit anchor where the walk ends (SequenceBuilder.sit)
@@ -119,17 +121,16 @@ class Planner:
         self._map_xy = self.map.to_xy(np.argwhere(self.map.walkable))
         self._map_label = self._labels[self.map.walkable]
         data = scene.make_data()
-        self.object_pose: dict[str, np.ndarray] = {}
-        self._base: dict[str, float] = {}
+        self.object_pose: dict[str, np.ndarray] = scene_object_poses(scene, data)
         self._grasp_local: dict[str, np.ndarray] = {}
         for o in scene.index.dynamic_objects:
-            pose = np.concatenate([data.xpos[o.body_id], data.xquat[o.body_id]])
-            self.object_pose[o.name] = pose
-            self._base[o.name] = float(pose[2] - o.aabb[0, 2])
+            pose = self.object_pose[o.name]
             g = next((a for a in o.anchors if a.kind == "grasp"), None)
             if g is not None:  # the grasp point in the object's frame
                 self._grasp_local[o.name] = quat_to_matrix(pose[3:]).T @ (g.pos - pose[:3])
         self._initial_pose = {k: v.copy() for k, v in self.object_pose.items()}
+        self._scratch = data  # for the free-room search's contact queries
+        self._room_memo: dict[tuple, np.ndarray | None] = {}
 
     def set_object_poses(self, poses: dict[str, np.ndarray]) -> None:
         """Where the dynamic objects are now, {name: (7,) position m + quaternion (w, x, y, z)}."""
@@ -584,9 +585,12 @@ class Planner:
         return name, self._pick_up(Ref(name), w, None)
 
     def _place_anchor(self, obj: SceneObject, w: _World) -> Anchor:
-        places = [a for a in obj.anchors if a.kind == "place"]
-        return min(places, key=lambda a: (round(abs(a.pos[2] - COMFORT_Z) / 0.05),
-                                          float(np.linalg.norm(a.pos[:2] - w.state.pelvis_xy))))
+        return min((a for a in obj.anchors if a.kind == "place"), key=lambda a: self._place_order(a, w))
+
+    @staticmethod
+    def _place_order(a: Anchor, w: _World) -> tuple[int, float]:
+        """Place anchors are preferred nearest COMFORT_Z high (5 cm steps), then nearest the character."""
+        return round(abs(a.pos[2] - COMFORT_Z) / 0.05), float(np.linalg.norm(a.pos[:2] - w.state.pelvis_xy))
 
     def _place_spot(self, place: Anchor, w: _World) -> np.ndarray | None:
         """A reach spot of the anchor's centre (:meth:`_reach_spot`); for surfaces too big for that,
@@ -603,14 +607,22 @@ class Planner:
     def _put(self, ref: Ref | None, dest: Ref | None, w: _World, goal: np.ndarray | None) -> list[Stage]:
         name, stages = self._held_for(ref, w, "put down")
         has_place = lambda o: not o.dynamic and any(a.kind == "place" for a in o.anchors)  # noqa: E731
+        roomy = lambda o: has_place(o) and self._room(o, name, w) is not None  # noqa: E731
         if dest is not None:
             support = self._ground(dest, w, has_place, "put things on")
+            if self._room(self.scene.index.objects[support], name, w) is None:  # another of its kind with room
+                full, cat = support, self._cat(support)
+                try:
+                    support = self._ground(dest, w, lambda o: roomy(o) and o.category == cat, "put things on")
+                except UserError:
+                    raise UserError(f"there is no room for the {word(self._cat(name))} on the {word(cat)} ({full}): "
+                                    "it would go into what is there; clear it first or name another surface") from None
         elif goal is not None:
             support = self._support_under(goal, w)
         else:
-            able = [o for o in self.scene.index.objects.values() if has_place(o)]
+            able = [o for o in self.scene.index.objects.values() if roomy(o)]
             if not able:
-                raise UserError(f"there is no surface to put things on in {self.scene.name}")
+                raise UserError(f"there is no surface with room for the {word(self._cat(name))} in {self.scene.name}")
             support = min(able, key=lambda o: footprint_distance(w.state.pelvis_xy, o.aabb)).name
         sup = self.scene.index.objects[support] if support else None
         if goal is not None and goal.shape == (3,):
@@ -622,8 +634,7 @@ class Planner:
                 raise UserError("a put-down goal is (x, y, z): where the object's origin goes")
             # the point on the surface first (the free one nearest the character), then a spot in
             # arm's reach of it; for surfaces too big for that, a spot by the anchor
-            place = self._place_anchor(sup, w)
-            target = self._free_place_point(place, name, w)
+            place, target = self._room(sup, name, w)
             spot = self._reach_spot(target, w)
             if spot is None:
                 spot = self._place_spot(place, w)
@@ -632,6 +643,9 @@ class Planner:
         stages += self._walk_stage(w, spot, support, self._cat(support), REACH_ARRIVE)
         if place is not None:  # from the spot the free point nearest it (no farther than the first)
             target = self._free_place_point(place, name, w)
+            if target is None:
+                raise UserError(f"there is no room for the {word(self._cat(name))} on the "
+                                f"{word(self._cat(support))} ({support})")
         hand = w.state.hand or "right"
         stages.append(Stage("release", "put_down", stage_text("put_down", self._cat(name), self._cat(support)),
                             target=name, hand_goal=target, hand=hand, anchor="place", support=support,
@@ -644,34 +658,26 @@ class Planner:
             w.last_place = support
         return stages
 
-    def _free_place_point(self, place: Anchor, name: str, w: _World) -> np.ndarray:
-        """Where ``name``'s origin goes on ``place``: the surface point nearest the character whose
-        footprint no other object's covers, on a 5 cm lattice within 0.7 of the half extents; a point
-        ``PLACE_MARGIN_M`` inside where the rollout lets go (``OVER_SURFACE_M`` in from the edges) first,
-        so that the object carried near it is over the surface; the nearest point when all are covered.
-        z = surface + the object's base + 2 mm."""
-        c, s = math.cos(place.facing), math.sin(place.facing)
-        d = w.state.pelvis_xy - place.pos[:2]
-        lim = 0.7 * place.size[:2]
-        inner = np.minimum(lim, np.maximum(place.size[:2] - OVER_SURFACE_M - PLACE_MARGIN_M, 0.0))
-        gx, gy = (np.linspace(-m, m, max(1, int(2 * m / 0.05) + 1)) for m in lim)
-        local = np.stack(np.meshgrid(gx, gy, indexing="ij"), axis=-1).reshape(-1, 2)
-        local = np.vstack([np.clip([c * d[0] + s * d[1], -s * d[0] + c * d[1]], -inner, inner)[None], local])
-        local = local[np.argsort(np.linalg.norm(local - local[0], axis=1), kind="stable")]
-        xy = place.pos[:2] + local @ np.array([[c, s], [-s, c]])
-        mine = self._radius(name)
-        free = np.ones(len(xy), bool)
-        for other, pose in w.object_pose.items():
-            if other != name and abs(pose[2] - place.pos[2]) < 0.3:
-                free &= np.linalg.norm(xy - pose[:2], axis=1) > mine + self._radius(other)
-        within = np.all(np.abs(local) <= inner + 1e-9, axis=1)
-        k = int(np.argmax(free & within)) if (free & within).any() else int(np.argmax(free)) if free.any() else 0
-        return np.array([xy[k, 0], xy[k, 1], place.pos[2] + self._base[name] + 0.002])
+    def _room(self, obj: SceneObject, name: str, w: _World) -> tuple[Anchor, np.ndarray] | None:
+        """The place anchor of ``obj`` (the one nearest COMFORT_Z first, :meth:`_place_anchor`'s order) that
+        has free room for ``name`` and the point there (:meth:`_free_place_point`); None without room."""
+        places = sorted((a for a in obj.anchors if a.kind == "place"), key=lambda a: self._place_order(a, w))
+        for a in places:
+            p = self._free_place_point(a, name, w)
+            if p is not None:
+                return a, p
+        return None
 
-    def _radius(self, name: str) -> float:
-        """Half the larger horizontal extent (m) of an object's box (its footprint's radius)."""
-        box = self.scene.index.objects[name].aabb
-        return 0.5 * float(np.max(box[1, :2] - box[0, :2]))
+    def _free_place_point(self, place: Anchor, name: str, w: _World) -> np.ndarray | None:
+        """Where ``name``'s origin goes on ``place`` (:func:`placing.free_place_point`: the free point
+        nearest the character, the other objects where the plan has left them); None when none is free.
+        Memoized per plan state (the search runs MuJoCo's collision detection)."""
+        key = (place.name, name, tuple(np.round(w.state.pelvis_xy, 3)),
+               tuple(sorted((k, tuple(np.round(v, 4))) for k, v in w.object_pose.items())))
+        if key not in self._room_memo:
+            self._room_memo[key] = free_place_point(self.scene, place, name, self._initial_pose[name],
+                                                    w.object_pose, w.state.pelvis_xy, self._scratch)
+        return self._room_memo[key]
 
     def _support_under(self, goal: np.ndarray, w: _World) -> str | None:
         """The furniture whose place surface is nearest below / around a goal point."""

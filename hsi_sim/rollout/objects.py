@@ -23,34 +23,14 @@ import numpy as np
 import mujoco
 from scipy.spatial.transform import Rotation, Slerp
 
-from hsi_sim.checks.metrics import DropResult, drop_test, humanoid_geoms
+from hsi_sim.checks.metrics import DropResult, drop_test
 from hsi_sim.rotations import quat_to_matrix
 from hsi_sim.scene import Scene
+from hsi_sim.scene.contact import penetration
 from hsi_sim.vocabulary.grasp import hand_transform
 
 
 LEVEL_M = 0.35  # m: on the last LEVEL_M to the place point a held object turns upright
-
-
-def penetration(scene: Scene, name: str, pose: np.ndarray, object_poses: dict[str, np.ndarray],
-                data: mujoco.MjData | None = None) -> float:
-    """How deep (m, >= 0) the object ``name`` at ``pose`` (7,) is inside the scene's geoms and the
-    other objects at ``object_poses`` (the humanoid ignored): the deepest MuJoCo contact; 0 when it
-    touches nothing. ``data``: a scratch MjData of ``scene.model`` to reuse (one is made otherwise)."""
-    model = scene.model
-    data = scene.make_data() if data is None else data
-    for other, q in object_poses.items():
-        if other != name:
-            data.qpos[scene.object_qpos_index([other])[0]] = q
-    data.qpos[scene.object_qpos_index([name])[0]] = pose
-    mujoco.mj_forward(model, data)
-    body = scene.object(name).body_id
-    mine = model.body_rootid[model.geom_bodyid] == body
-    human = humanoid_geoms(model)
-    pairs = np.asarray(data.contact.geom[: data.ncon]).reshape(-1, 2)
-    dist = np.asarray(data.contact.dist[: data.ncon])
-    hit = (mine[pairs[:, 0]] ^ mine[pairs[:, 1]]) & ~human[pairs[:, 0]] & ~human[pairs[:, 1]] & (dist < 0)
-    return float(-dist[hit].min()) if hit.any() else 0.0
 
 
 def lift_clear(scene: Scene, name: str, pose: np.ndarray, object_poses: dict[str, np.ndarray],

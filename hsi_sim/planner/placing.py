@@ -1,0 +1,82 @@
+"""Free room on a place surface: where a put-down can leave an object without it going into anything.
+
+A point p = (x, y) of a place anchor is free for object o when o, as it rests in the scene file
+(its resting orientation R_rest, which a put-down turns it back to), turned by each of ``YAWS``
+about z (R = Rz(ψ) R_rest: the carry decides the yaw, not the planner), its lowest point
+``CLEAR_M`` above the surface, penetrates neither the scene's geoms (the shelf's sides and back
+included) nor the other objects at their poses by more than ``TOUCH_M``
+(:func:`hsi_sim.scene.contact.penetration`, MuJoCo's contacts).
+
+The candidates are a 5 cm lattice within 0.7 of the anchor's half extents, plus the surface point
+nearest the character ``PLACE_MARGIN_M`` inside where the rollout lets go (``OVER_SURFACE_M`` in
+from the edges), tried nearest that point first; points inside that margin before the others."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from hsi_sim.scene import Scene
+from hsi_sim.scene.contact import penetration
+from hsi_sim.scene.loader import Anchor
+from hsi_sim.vocabulary.actions import OVER_SURFACE_M, PLACE_MARGIN_M
+
+YAWS = np.deg2rad([0.0, 45.0, 90.0, 135.0])  # a footprint turned by 180 deg covers the same box
+CLEAR_M = 0.002  # m: the object's lowest point this far above the surface
+TOUCH_M = 0.004  # m: deeper contacts than this are in the way
+LATTICE_M = 0.05
+
+
+def scene_object_poses(scene: Scene, data: mujoco.MjData | None = None) -> dict[str, np.ndarray]:
+    """Each dynamic object's pose (7,) as the scene file places it (world position m, quaternion wxyz)."""
+    data = scene.make_data() if data is None else data
+    return {o.name: np.concatenate([data.xpos[o.body_id], data.xquat[o.body_id]]) for o in scene.index.dynamic_objects}
+
+
+def has_room(scene: Scene, name: str, support: str, poses: dict[str, np.ndarray],
+             data: mujoco.MjData | None = None) -> bool:
+    """Whether some place anchor of ``support`` has a free point for ``name`` (the others at ``poses``,
+    ``name``'s own entry its resting pose)."""
+    places = [a for a in scene.index.objects[support].anchors if a.kind == "place"]
+    return any(free_place_point(scene, a, name, poses[name], poses, a.pos[:2], data) is not None for a in places)
+
+
+def resting_base(rest_pose: np.ndarray, aabb: np.ndarray) -> float:
+    """Height (m) of an object's origin above its lowest point as it rests: pose z - box bottom."""
+    return float(rest_pose[2] - aabb[0, 2])
+
+
+def place_candidates(place: Anchor, toward_xy: np.ndarray) -> np.ndarray:
+    """Candidate (x, y) points (N, 2) on ``place``, in the order they are tried (see the module)."""
+    c, s = math.cos(place.facing), math.sin(place.facing)
+    d = np.asarray(toward_xy, np.float64) - place.pos[:2]
+    lim = 0.7 * place.size[:2]
+    inner = np.minimum(lim, np.maximum(place.size[:2] - OVER_SURFACE_M - PLACE_MARGIN_M, 0.0))
+    gx, gy = (np.linspace(-m, m, max(1, int(2 * m / LATTICE_M) + 1)) for m in lim)
+    local = np.stack(np.meshgrid(gx, gy, indexing="ij"), axis=-1).reshape(-1, 2)
+    local = np.vstack([np.clip([c * d[0] + s * d[1], -s * d[0] + c * d[1]], -inner, inner)[None], local])
+    order = np.argsort(np.linalg.norm(local - local[0], axis=1), kind="stable")
+    local = local[order]
+    within = np.all(np.abs(local) <= inner + 1e-9, axis=1)
+    local = np.concatenate([local[within], local[~within]])
+    return place.pos[:2] + local @ np.array([[c, s], [-s, c]])
+
+
+def free_place_point(scene: Scene, place: Anchor, name: str, rest_pose: np.ndarray,
+                     object_poses: dict[str, np.ndarray], toward_xy: np.ndarray,
+                     data: mujoco.MjData | None = None) -> np.ndarray | None:
+    """Where ``name``'s origin goes on ``place`` (3,): the first free candidate (module docstring),
+    z = surface + the object's resting base + ``CLEAR_M``; None when no candidate is free.
+    ``rest_pose`` (7,): the object as the scene file has it; ``object_poses``: the others' poses."""
+    z = float(place.pos[2] + resting_base(rest_pose, scene.object(name).aabb) + CLEAR_M)
+    rest = Rotation.from_quat(rest_pose[3:], scalar_first=True)
+    quats = [(Rotation.from_euler("z", a) * rest).as_quat(scalar_first=True) for a in YAWS]
+    others = {k: v for k, v in object_poses.items() if k != name}
+    data = scene.make_data() if data is None else data
+    for xy in place_candidates(place, toward_xy):
+        if all(penetration(scene, name, np.r_[xy, z, q], others, data) <= TOUCH_M for q in quats):
+            return np.array([xy[0], xy[1], z])
+    return None
