@@ -416,3 +416,20 @@ def test_lie_down_where_both_sides_of_the_sofa_are_blocked(living, monkeypatch):
     side = np.array([-math.sin(lie.facing), math.cos(lie.facing)])
     assert abs((walk.pelvis_goal - lie.pos[:2]) @ side) / d >= 0.5  # beside it, not at its head or feet
     assert bool(living.nav.is_walkable(walk.pelvis_goal[None])[0])
+
+
+def test_spots_are_the_ones_the_character_walks_to_soonest():
+    """Behind a row of desks the touch spot nearest in a straight line is a long walk round them; the
+    planner takes the spot in the band with the shortest walk (within a 4 cm cell of the least)."""
+    from hsi_sim.planner.planner import TOUCH_APPROACH
+
+    planner = Planner(load_scene("office_02"))
+    start = standing(-0.8, 1.75, math.radians(-102.0))
+    (walk, touch) = planner.plan("touch the mug", start).stages
+    walks = planner.map.walking_distance(start.pelvis_xy, snap=1.0)[planner.map.walkable]
+    band = np.linalg.norm(planner._map_xy - touch.hand_goal[:2], axis=1)
+    band = (band >= TOUCH_APPROACH[0]) & (band <= TOUCH_APPROACH[1])
+    chosen = int(np.argmin(np.linalg.norm(planner._map_xy - walk.pelvis_goal, axis=1)))
+    assert walks[chosen] <= walks[band].min() + planner.map.cell
+    straight = np.flatnonzero(band)[np.argmin(np.linalg.norm(planner._map_xy[band] - start.pelvis_xy, axis=1))]
+    assert walks[straight] > walks[chosen] + 0.5  # the old choice: the nearest in a straight line

@@ -780,3 +780,29 @@ def test_a_sit_whose_seat_faces_away_starts_by_turning_its_back_to_the_seat(scen
         psi = seat.facing - yaw  # the first window's frame: the start pose's heading
         has, facing = calls[0]
         assert has and facing == pytest.approx([np.cos(psi), np.sin(psi)], abs=1e-5)
+
+
+def test_a_walk_to_a_reach_spot_ends_once_the_hand_goal_is_within_reach(scene, tiny_policy, monkeypatch):
+    """A walk to a grasp / place / touch spot has arrived, inside the rule's radius of its spot, as soon
+    as the next stage's hand goal is WITHIN_REACH of the pelvis (the walk side-stepping 6 cm a window,
+    0.16-0.23 m from its spot); without a hand goal in reach it goes on until it stalls (2 windows no closer)."""
+    from hsi_sim.vocabulary.actions import WITHIN_REACH
+
+    engine = RolloutEngine(scene, tiny_policy, RolloutSettings(seed=0, max_windows=6, turn_first=False))
+    nav = scene.walkable(0.25)
+    here = nav.nearest_walkable(np.array([0.0, 0.0]), 3.0)
+    spot = here + np.array([0.15, 0.0])
+    k = engine.cfg.frames - engine.cfg.history
+
+    def side_step(state, stage, text, progress, subgoal, heading_goal=None):
+        last = np.asarray(state.joints10[-1])
+        return last + np.linspace(0.06 / k, 0.06, k)[:, None, None] * np.array([0.0, 1.0, 0.0]), 0.0
+
+    monkeypatch.setattr(engine, "_window", side_step)
+    for reach_for, windows in ((np.r_[here + (0.15, 0.6), 0.8], 1), (None, 3), (np.r_[here + (0.15, 1.5), 0.8], 3)):
+        state = engine.begin(_pose_at(here))
+        walk = Stage("locomotion", "walk", "walk to the table", pelvis_goal=spot, arrive_m=0.12, reach_for=reach_for)
+        res = engine.run_stage(state, walk)
+        assert res.success and res.windows == windows, (reach_for, res.windows, res.reason)
+        if reach_for is not None and windows == 1:
+            assert WITHIN_REACH[0] <= np.linalg.norm(state.joints[-1][sk.PELVIS, :2] - reach_for[:2]) <= WITHIN_REACH[1]

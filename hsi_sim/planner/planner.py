@@ -131,6 +131,7 @@ class Planner:
         self._initial_pose = {k: v.copy() for k, v in self.object_pose.items()}
         self._scratch = data  # for the free-room search's contact queries
         self._room_memo: dict[tuple, np.ndarray | None] = {}
+        self._walk_memo: dict[tuple, np.ndarray] = {}  # the last character position's walking distances
 
     def set_object_poses(self, poses: dict[str, np.ndarray]) -> None:
         """Where the dynamic objects are now, {name: (7,) position m + quaternion (w, x, y, z)}."""
@@ -245,8 +246,9 @@ class Planner:
         return int(self._labels[ij[0], ij[1]])
 
     def _spot(self, w: _World, distance: np.ndarray, lo: float, hi: float) -> np.ndarray | None:
-        """The planning-map cell with ``lo`` <= distance <= ``hi`` (``distance`` per map cell) nearest
-        the character, on its part of the floor; None when there is none."""
+        """The planning-map cell with ``lo`` <= distance <= ``hi`` (``distance`` per map cell) the
+        character walks to soonest (:meth:`_walk_lengths`; the straight line on a tie, 4 cm steps), on
+        its part of the floor; None when there is none."""
         ok = (distance >= lo) & (distance <= hi)
         comp = self._component(w.state.pelvis_xy)
         if comp:
@@ -255,7 +257,20 @@ class Planner:
             return None
         idx = np.flatnonzero(ok)
         d = np.linalg.norm(self._map_xy[idx] - w.state.pelvis_xy, axis=1)
-        return self._map_xy[idx[int(np.argmin(d))]].copy()
+        walk = np.round(self._walk_lengths(w)[idx] / self.map.cell)
+        return self._map_xy[idx[np.lexsort((d, walk))[0]]].copy()
+
+    def _walk_lengths(self, w: _World) -> np.ndarray:
+        """Walking distance (m) from the character to each planning-map cell (``_map_xy``'s order), inf
+        where none leads; the straight line where the character is off the map (more than 1 m)."""
+        key = tuple(np.round(w.state.pelvis_xy, 3))
+        if key not in self._walk_memo:
+            try:
+                field = self.map.walking_distance(w.state.pelvis_xy, snap=1.0)[self.map.walkable]
+            except UserError:
+                field = np.linalg.norm(self._map_xy - w.state.pelvis_xy, axis=1)
+            self._walk_memo = {key: field}
+        return self._walk_memo[key]
 
     def _snap(self, xy: np.ndarray | None, w: _World) -> np.ndarray | None:
         """``xy`` on the planning map (itself, else the nearest cell within 0.6 m: walk_to's snap),
@@ -338,11 +353,11 @@ class Planner:
 
     # -- stages ----------------------------------------------------------------------------------
     def _walk_stage(self, w: _World, spot: np.ndarray, target: str | None, to_category: str | None,
-                    arrive_m: float | None = None) -> list[Stage]:
+                    arrive_m: float | None = None, reach_for: np.ndarray | None = None) -> list[Stage]:
         """A locomotion stage to ``spot`` (none when already within ARRIVED m): "carry" texts with
         an object in hand (to the furniture nearest ``spot`` without a destination: every carry
         text of the corpus names one), "walk" texts otherwise ("walk_free" ones without a destination);
-        ``arrive_m``: its arrival tolerance (Stage.arrive_m)."""
+        ``arrive_m``: its arrival tolerance (Stage.arrive_m); ``reach_for``: the next stage's hand goal (Stage.reach_for)."""
         here = w.state.pelvis_xy
         if np.linalg.norm(spot - here) < ARRIVED:
             return []
@@ -357,10 +372,10 @@ class Planner:
             dest = to_category or min((o for o in self.scene.index.objects.values() if not o.dynamic),
                                       key=lambda o: footprint_distance(spot, o.aabb)).category
             stage = Stage("locomotion", "carry", stage_text("carry", self._cat(held), dest),
-                          target=target, pelvis_goal=spot, arrive_m=arrive_m)
+                          target=target, pelvis_goal=spot, arrive_m=arrive_m, reach_for=reach_for)
         else:
             stage = Stage("locomotion", "walk", stage_text("walk", to_category) if to_category else stage_text("walk_free"),
-                          target=target, pelvis_goal=spot, arrive_m=arrive_m)
+                          target=target, pelvis_goal=spot, arrive_m=arrive_m, reach_for=reach_for)
         d = path[-1] - path[-2] if len(path) >= 2 else spot - here
         if np.linalg.norm(d) > 1e-6:
             w.state.heading = float(math.atan2(d[1], d[0]))
@@ -551,7 +566,7 @@ class Planner:
         stages = self._stand(w)
         target = goal.copy() if goal is not None and goal.shape == (3,) else self._grasp_point(name, w)
         spot = self._around(target, w, APPROACH, name)
-        stages += self._walk_stage(w, spot, name, self._cat(name), REACH_ARRIVE)
+        stages += self._walk_stage(w, spot, name, self._cat(name), REACH_ARRIVE, reach_for=target)
         hand = self._hand_for(w, target)
         stages.append(Stage("reach", "pick_up", stage_text("pick_up", self._cat(name)), target=name, hand_goal=target,
                             hand=hand, anchor="grasp", anchor_site=self.scene.index.objects[name].anchor("grasp").name))
@@ -640,7 +655,7 @@ class Planner:
                 spot = self._place_spot(place, w)
             if spot is None:
                 raise UserError(self._unreachable(support, "no free floor beside its surface"))
-        stages += self._walk_stage(w, spot, support, self._cat(support), REACH_ARRIVE)
+        stages += self._walk_stage(w, spot, support, self._cat(support), REACH_ARRIVE, reach_for=target)
         if place is not None:  # from the spot the free point nearest it (no farther than the first)
             target = self._free_place_point(place, name, w)
             if target is None:
@@ -727,7 +742,7 @@ class Planner:
             raise UserError(f"the {word(obj.category)} ({name}) is {target[2]:.2f} m high: out of reach for a touch "
                             "(0.3-1.5 m)")
         spot = self._around(target, w, TOUCH_APPROACH, name)
-        stages += self._walk_stage(w, spot, name, obj.category, REACH_ARRIVE)
+        stages += self._walk_stage(w, spot, name, obj.category, REACH_ARRIVE, reach_for=target)
         stages.append(Stage("reach", "reach", stage_text("reach", obj.category), target=name, hand_goal=target,
                             hand=self._hand_for(w, target), anchor="place" if anchor else None,
                             anchor_site=anchor.name if anchor else None))

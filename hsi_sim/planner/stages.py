@@ -32,6 +32,8 @@ class Stage:
     arrive_m: float | None = None  # locomotion: arrival tolerance (m); None: the rollout's default
     # (RolloutSettings.arrive_m); the planner tightens it for walks that end within arm's reach of a
     # grasp or place point, as the corpus's walks do (they stop within millimetres of the spot)
+    reach_for: np.ndarray | None = None  # locomotion: (3,) world m, where the next stage's hand goes; the walk
+    # has also arrived where, within the rollout's radius of its spot, the pelvis is WITHIN_REACH of it
 
     def __post_init__(self) -> None:
         if self.kind not in STAGES:
@@ -40,12 +42,16 @@ class Stage:
             self.pelvis_goal = np.asarray(self.pelvis_goal, np.float64).reshape(2)
         if self.hand_goal is not None:
             self.hand_goal = np.asarray(self.hand_goal, np.float64).reshape(3)
+        if self.reach_for is not None:
+            self.reach_for = np.asarray(self.reach_for, np.float64).reshape(3)
 
     def as_json(self) -> dict:
         out = {k: getattr(self, k) for k in ("kind", "motion_type", "text", "target", "hand", "anchor", "support",
                                               "need_scene", "anchor_site", "arrive_m")}
         out["pelvis_goal"] = None if self.pelvis_goal is None else [float(v) for v in self.pelvis_goal]
         out["hand_goal"] = None if self.hand_goal is None else [float(v) for v in self.hand_goal]
+        if self.reach_for is not None:
+            out["reach_for"] = [float(v) for v in self.reach_for]
         return out
 
 

@@ -25,9 +25,10 @@ gives p(stage ends).
 Stage ends and success:
 - locomotion: the pelvis within ``arrive_m`` of the goal (the stage's own ``arrive_m`` when it is
   tighter: walks to a grasp or place spot), or within the settings' ``arrive_m`` (the strict
-  rule's tolerance) when p ≥ threshold or the walk stopped (a window's pelvis moved < ``STALLED_M``,
-  or 2 windows came no closer) — the settings' radius less ``ARRIVE_SLACK_M``, as the played body
-  is judged;
+  rule's tolerance) when p ≥ threshold, the walk stopped (a window's pelvis moved < ``STALLED_M``,
+  or 2 windows came no closer) or the next stage's hand goal is ``WITHIN_REACH`` (``Stage.reach_for``:
+  a walk to a grasp, place or touch spot need not find the spot's last centimetres) — the settings'
+  radius less ``ARRIVE_SLACK_M``, as the played body is judged;
 - reach: a pick-up — either hand's index knuckle at its closest to the grasp point, closer than
   ``grasp_m`` — then p ≥ threshold or one more window; the weld switches on at that frame (a touch,
   of furniture or of a movable object: the closest approach closer than ``touch_m``, the hand moving
@@ -88,7 +89,7 @@ from hsi_sim.rollout.objects import LEVEL_M, ObjectTracker
 from hsi_sim.rollout.policy import Policy
 from hsi_sim.scene import Scene
 from hsi_sim.scene.navigation import off_path, steering_point
-from hsi_sim.vocabulary.actions import OVER_SURFACE_M, TURN_BEFORE_WALK
+from hsi_sim.vocabulary.actions import OVER_SURFACE_M, TURN_BEFORE_WALK, WITHIN_REACH
 from hsi_sim.vocabulary.stages import FACING_GOALS, LOCOMOTION, STAGES
 from hsi_sim.vocabulary.texts import TEMPLATES
 
@@ -490,7 +491,10 @@ class RolloutEngine:
                     best_dist, best_k = dist, k
                 stalled = (float(np.linalg.norm(new10[-1, sk.PELVIS, :2] - new10[0, sk.PELVIS, :2])) < STALLED_M
                            or k - best_k >= 2)  # standing still, or 2 windows without getting closer
-                if dist < arrive or ((end or stalled) and dist < rule_m):
+                reach = (float(np.linalg.norm(last[sk.PELVIS, :2] - stage.reach_for[:2]))
+                         if stage.reach_for is not None else np.inf)
+                within = WITHIN_REACH[0] <= reach <= WITHIN_REACH[1]  # the next stage's hand goal is in reach
+                if dist < arrive or ((end or stalled or within) and dist < rule_m):
                     res.success, res.reason = True, f"arrived ({dist:.2f} m from the goal)"
                     break
             elif stage.kind in ("reach", "release"):

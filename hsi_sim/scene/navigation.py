@@ -117,6 +117,13 @@ class WalkableMap:
                             f"{self.clearance:.2f} m to an obstacle; choose a free spot")
         return self.to_cell(near)
 
+    def walking_distance(self, start: np.ndarray, snap: float = 0.0) -> np.ndarray:
+        """Length (m) of the shortest 8-connected walk from ``start`` (snapped up to ``snap`` m onto the
+        map) to every cell, (nx, ny); inf where furniture closes the way or the cell is blocked."""
+        s = self._checked_cell(start, "start", snap)
+        dist = csgraph.dijkstra(self._graph(), directed=False, indices=s[0] * self.walkable.shape[1] + s[1])
+        return dist.reshape(self.walkable.shape)
+
     def shortest_path(self, start: np.ndarray, goal: np.ndarray, snap: float = 0.0) -> np.ndarray:
         """Path (K, 2) in metres from ``start`` to ``goal`` (both snapped up to ``snap`` m onto the map),
         shortened to its corners; UserError when either end is blocked or the goal is unreachable."""

@@ -11,7 +11,9 @@
   the spot (every corpus walk starts facing its path);
 - ``OVER_SURFACE_M`` (m): a put-down lets go only this far inside its place surface's edges;
   ``PLACE_MARGIN_M`` (m): the planner's place point lies this much farther in, so that an object
-  carried to within it of the point is over the surface."""
+  carried to within it of the point is over the surface;
+- ``WITHIN_REACH`` (m): a pelvis this far (horizontally) from a hand goal reaches it without more
+  steps (the corpus's reaches start 0.45-0.75 m from theirs, the planner's spots 0.45-0.85 m)."""
 
 from __future__ import annotations
 
@@ -22,6 +24,7 @@ GESTURE_CLEARANCE = 0.7
 TURN_BEFORE_WALK = float(np.deg2rad(45.0))
 OVER_SURFACE_M = 0.03
 PLACE_MARGIN_M = 0.05
+WITHIN_REACH = (0.4, 0.75)
 HAND_HELD_ACTIONS = {
     "drink": ("cup", "mug", "glass", "bottle", "can"), "eat": ("bowl", "apple", "orange", "banana", "plate"),
     "read_book": ("book",), "phone_call": ("phone",), "play_gamepad": ("gamepad",), "type_laptop": ("laptop", "keyboard"),
