@@ -281,3 +281,31 @@ def test_train_stages_keep_only_those_windows(corpus_dir, cache):
     assert 0 < len(sub["motion"]) == len(rows) < int((np.asarray(kinds)[cache["segment"]] == kind_of[mt]).sum())
     np.testing.assert_array_equal(sub["motion"], cache["motion"][rows])
     assert TrainConfig(stages=["lie_down", "get_up"]).stages == ("lie_down", "get_up")
+
+
+def test_inside_stage_drops_the_windows_that_run_into_the_next_stage(corpus_dir, cache):
+    """``TrainConfig.inside_stage``: of the marked segments only windows whose 46 source frames all lie
+    inside the segment are kept (none shows the next stage under this one's text); the rest stay."""
+    from hsi_sim.corpus.format import Corpus
+    from hsi_sim.corpus.windows import WindowSpec
+    from hsi_sim.errors import UserError
+    from hsi_sim.train.window_cache import inside_stages
+
+    corpus = Corpus.load(corpus_dir)
+    span = WindowSpec().span
+    ends = np.array([seg.end for seg in corpus.segments])
+    kinds = np.array([seg.stage for seg in corpus.segments])
+    over = cache["window_start"] + span > ends[cache["segment"]]
+    kind = next(k for k in sorted(set(kinds)) if (over & (kinds[cache["segment"]] == k)).any()
+                and (~over & (kinds[cache["segment"]] == k)).any())  # a stage with windows of both sorts
+    marked = kinds == kind
+    sub = inside_stages(cache, list(ends), list(marked), span)
+    mine = marked[cache["segment"]]
+    assert len(sub["motion"]) == int((~(mine & over)).sum())
+    assert np.all(sub["window_start"][marked[sub["segment"]]] + span <= ends[sub["segment"][marked[sub["segment"]]]])
+    assert int((~marked[sub["segment"]]).sum()) == int((~mine).sum())  # the unmarked ones all stay
+    assert sub["embeddings"] is cache["embeddings"]
+    assert inside_stages(cache, list(ends), [False] * len(ends), span) is cache
+    with pytest.raises(UserError, match="unknown stage kind"):
+        TrainConfig(inside_stage=("sitting",))
+    assert TrainConfig(inside_stage=["sit_down"]).inside_stage == ("sit_down",)

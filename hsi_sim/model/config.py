@@ -132,13 +132,16 @@ class TrainConfig:
     balance: float = 0.0  # draw windows with weight n_type ** -balance (n_type: windows of its motion type); 0 = uniform
     stages: tuple[str, ...] = ()  # train (and validate) on windows of these stage kinds or motion types only (e.g.
     # "lie_down", "get_up"): a generator to route them to (``hsi-sim policy route``)
+    inside_stage: tuple[str, ...] = ()  # stage kinds or motion types whose windows are kept only where every
+    # frame lies inside their segment (``window_cache.inside_stages``: no sit-down window showing the stand-up after it)
 
     def __post_init__(self) -> None:
-        unknown = sorted(k for k in self.stages if not routable(k))
+        unknown = sorted(k for k in (*self.stages, *self.inside_stage) if not routable(k))
         if unknown:
             raise UserError(f"train stages names unknown stage kind(s) or motion type(s) {', '.join(unknown)}; "
                             f"known kinds: {', '.join(STAGES)}, or a motion type such as lie_down")
         object.__setattr__(self, "stages", tuple(self.stages))
+        object.__setattr__(self, "inside_stage", tuple(self.inside_stage))
 
 
 PRESETS: dict[str, dict] = {

@@ -25,7 +25,7 @@ from hsi_sim.model.config import load_config, to_dict
 from hsi_sim.train.loop import RunResult, distributed, train
 from hsi_sim.train.model_card import write_model_card
 from hsi_sim.train.tasks import GeneratorTask, SchedulerTask
-from hsi_sim.train.window_cache import (WindowBatches, balanced_weights, only_stages, open_corpus,
+from hsi_sim.train.window_cache import (WindowBatches, balanced_weights, inside_stages, only_stages, open_corpus,
                                          window_cache)
 
 KINDS = ("generator", "scheduler")
@@ -81,6 +81,11 @@ def train_policy(kind: str, corpus: str | os.PathLike, eval_corpus: str | os.Pat
                              [seg.motion_type for seg in train_corpus.segments])
     val_data = only_stages(val_data, [seg.stage for seg in val_corpus.segments], tcfg.stages, eval_corpus,
                            [seg.motion_type for seg in val_corpus.segments])
+    if tcfg.inside_stage:
+        def inside(data: dict, c) -> dict:
+            marked = [seg.stage in tcfg.inside_stage or seg.motion_type in tcfg.inside_stage for seg in c.segments]
+            return inside_stages(data, [seg.end for seg in c.segments], marked, WindowSpec().span)
+        train_data, val_data = inside(train_data, train_corpus), inside(val_data, val_corpus)
     if resume and (out / f"{kind}.json").is_file():
         stats = read_meta(out, kind)["stats"]
     elif init is not None:  # the weights expect the statistics they were trained with

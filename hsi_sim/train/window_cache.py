@@ -177,6 +177,7 @@ def _with_labels(data: dict, folder: Path, spec: WindowSpec) -> dict:
     if len(index) != len(data["motion"]) or not np.array_equal(index[:, 2], data["segment"]):
         raise UserError(f"the window cache of {folder} does not match its corpus; delete "
                         f"{paths.cache_dir() / 'windows'} and train again")
+    data["window_start"] = index[:, 1].copy()  # source frame of each window's first frame
     data["facing_goal"], data["has_facing_goal"] = facing_goals(corpus, index)
     data["contact_frame"], data["contact_hand"] = contact_frames(corpus, index, spec)
     return data
@@ -200,6 +201,16 @@ def only_stages(data: dict, stage_kinds: list[str], stages: tuple[str, ...], fol
         raise UserError(f"corpus {folder} has no window of the stage kind(s) or motion type(s) {', '.join(stages)}; "
                         f"train on a corpus that has them or drop train.stages")
     return {k: (v if k in _TABLES else v[keep]) for k, v in data.items()}
+
+
+def inside_stages(data: dict, segment_ends: list[int], marked: list[bool], span: int) -> dict:
+    """The windows of cache ``data`` less those of a ``marked`` segment whose frames run past its end
+    (``window_start + span > end``: into the next stage). A generator trained so never sees, under a
+    sit-down's text, the stand-up that follows it in the corpus; ``segment_ends`` and ``marked``: one
+    per segment of the corpus."""
+    seg = data["segment"]
+    drop = (data["window_start"] + span > np.asarray(segment_ends)[seg]) & np.asarray(marked, bool)[seg]
+    return {k: (v if k in _TABLES else v[~drop]) for k, v in data.items()} if drop.any() else data
 
 
 def balanced_weights(segment: np.ndarray, motion_types: list[str], balance: float) -> np.ndarray | None:
