@@ -433,3 +433,21 @@ def test_spots_are_the_ones_the_character_walks_to_soonest():
     assert walks[chosen] <= walks[band].min() + planner.map.cell
     straight = np.flatnonzero(band)[np.argmin(np.linalg.norm(planner._map_xy[band] - start.pelvis_xy, axis=1))]
     assert walks[straight] > walks[chosen] + 0.5  # the old choice: the nearest in a straight line
+
+
+def test_of_several_the_one_picked_up_is_one_that_has_room_where_it_goes(living):
+    """"pick up the book and put it on the side table": the nearest book lies flat and the mug leaves
+    it no room there, so the planner takes the nearest book that has room (one standing on the shelf);
+    "pick up the book" alone takes the nearest."""
+    from hsi_sim.planner.placing import has_room
+
+    start = standing(0.6, -1.2)
+    assert living.plan("pick up the book", start).stages[-1].target == "book_0"
+    living.reset()
+    assert not has_room(living.scene, "book_0", "side_table_0", living.object_pose)
+    plan = living.plan("pick up the book and put it on the side table", start)
+    reach, release = (next(s for s in plan.stages if s.kind == k) for k in ("reach", "release"))
+    assert reach.target != "book_0" and living.scene.index.objects[reach.target].category == "book"
+    assert release.target == reach.target and release.support == "side_table_0"
+    assert has_room(living.scene, reach.target, "side_table_0", living._initial_pose)
+    living.reset()

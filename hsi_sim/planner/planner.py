@@ -101,6 +101,7 @@ class _World:
     object_pose: dict[str, np.ndarray]  # (7,) world position + quaternion (w, x, y, z)
     last: str | None = None  # the last object named (for "it" with nothing in hand)
     last_place: str | None = None  # the last furniture named (for "there")
+    then_on: Ref | None = None  # the step being planned is a pick-up whose object the next step puts there
 
 
 class Planner:
@@ -173,6 +174,9 @@ class Planner:
         world = _World(st, {k: v.copy() for k, v in self.object_pose.items()})
         stages: list[Stage] = []
         for i, step in enumerate(steps):
+            nxt = steps[i + 1] if i + 1 < len(steps) and i + 1 != goal_at else None
+            world.then_on = (nxt.dest if nxt is not None and nxt.verb == "put_down" and nxt.dest is not None
+                             and (nxt.obj is None or nxt.obj.is_pronoun) else None)
             stages += self._step(step, world, g if i == goal_at else None)
         self.object_pose = world.object_pose
         return Plan(instruction, stages, final_state=world.state)
@@ -553,6 +557,13 @@ class Planner:
         graspable = lambda o: o.dynamic and o.name in self._grasp_local  # noqa: E731
         if ref is not None:
             name = self._ground(ref, w, graspable, "pick up")
+            if w.then_on is not None and ref.near is None and not ref.is_pronoun and not self._fits(name, w.then_on, w):
+                # "pick up the book and put it on the bed": of its kind, the nearest one that has room there
+                same = [o for o in self.scene.index.objects.values() if graspable(o) and o.category == self._cat(name)
+                        and self._fits(o.name, w.then_on, w)]
+                if same:
+                    name = min(same, key=lambda o: footprint_distance(w.state.pelvis_xy, o.aabb)).name
+                    w.last = name
         elif goal is not None:
             name = self._nearest_graspable(goal, w)
         else:
@@ -672,6 +683,21 @@ class Planner:
         if support:
             w.last_place = support
         return stages
+
+    def _fits(self, name: str, dest: Ref, w: _World) -> bool:
+        """Whether ``name`` has room on some surface of the kind ``dest`` names (as grounded from here);
+        True for "there" and when ``dest`` grounds to nothing (the put-down says what is wrong)."""
+        has_place = lambda o: not o.dynamic and any(a.kind == "place" for a in o.anchors)  # noqa: E731
+        if dest.is_pronoun or dest.is_place_pronoun:
+            return True
+        try:
+            first = self.grounder.ground(dest.words, dest.near, w.state.pelvis_xy, has_place, "put things on",
+                                         self._centre(w))
+        except UserError:
+            return True
+        cat = self._cat(first)
+        return any(self._room(o, name, w) is not None for o in self.scene.index.objects.values()
+                   if has_place(o) and o.category == cat)
 
     def _room(self, obj: SceneObject, name: str, w: _World) -> tuple[Anchor, np.ndarray] | None:
         """The place anchor of ``obj`` (the one nearest COMFORT_Z first, :meth:`_place_anchor`'s order) that
