@@ -28,7 +28,8 @@ Stage ends and success:
   rule's tolerance) when p ≥ threshold, the walk stopped (a window's pelvis moved < ``STALLED_M``,
   or 2 windows came no closer) or the next stage's hand goal is ``WITHIN_REACH`` (``Stage.reach_for``:
   a walk to a grasp, place or touch spot need not find the spot's last centimetres) — the settings'
-  radius less ``ARRIVE_SLACK_M``, as the played body is judged;
+  radius less ``ARRIVE_SLACK_M``, as the played body is judged; tested after each window, and after
+  the turn on the spot a walk may start with (a short walk the turn already made);
 - reach: a pick-up — either hand's index knuckle at its closest to the grasp point, closer than
   ``grasp_m`` — then p ≥ threshold or one more window; the weld switches on at that frame (a touch,
   of furniture or of a movable object: the closest approach closer than ``touch_m``, the hand moving
@@ -442,8 +443,10 @@ class RolloutEngine:
             limit_s = 10.0 + 2.0 * float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
         turning = stage.kind == LOCOMOTION and path is not None and not s.straight_line and s.turn_first
         self._current = res  # the stage in progress, kept in the record when interrupted
+        turned_there = False  # a turn on the spot that brought the walk within its arrival rule
         if turning:
             self._turn(state, stage, path, res, TURN_BEFORE_WALK)
+            turned_there = res.turn_windows > 0 and self._walk_arrived(stage, state.joints[-1], False)[0]
         seat = self._anchors.get(stage.anchor_site or "") if stage.motion_type == "sit_down" else None
         if seat is not None and s.turn_first:  # back to the seat first: the sit is left a step back and down
             self._turn_to(state, stage, float(seat.facing), res, TURN_BEFORE_SIT)
@@ -452,7 +455,10 @@ class RolloutEngine:
             max_windows, limit_s = s.max_windows, s.max_windows * (self.cfg.frames - self.cfg.history) / self.cfg.fps
         progress, after_event = 0, None
         best_dist, best_k = np.inf, 0
-        for k in range(max_windows):
+        if turned_there:
+            dist = float(np.linalg.norm(state.joints[-1][sk.PELVIS, :2] - stage.pelvis_goal))
+            res.success, res.reason = True, f"arrived ({dist:.2f} m from the goal, turning)"
+        for k in range(0 if turned_there else max_windows):
             pelvis = state.joints10[-1][sk.PELVIS, :2]
             steer = s.subgoals if s.subgoals is not None else \
                 self.policy.generator_for(LOCOMOTION).cfg.locomotion_goal == "path"
@@ -483,18 +489,13 @@ class RolloutEngine:
                 stage.kind in ("reach", "release") or (stage.kind != LOCOMOTION and k + 1 >= RULE_WINDOWS)
             last = state.joints[-1]
             if stage.kind == LOCOMOTION:
-                dist = float(np.linalg.norm(last[sk.PELVIS, :2] - stage.pelvis_goal))
-                rule_m = s.arrive_m - ARRIVE_SLACK_M  # the strict rule's radius, less what the played body may differ
-                arrive = rule_m if stage.arrive_m is None else min(rule_m, stage.arrive_m)
                 res.arrive_m = s.arrive_m
+                dist = float(np.linalg.norm(last[sk.PELVIS, :2] - stage.pelvis_goal))
                 if dist < best_dist - 0.02:
                     best_dist, best_k = dist, k
                 stalled = (float(np.linalg.norm(new10[-1, sk.PELVIS, :2] - new10[0, sk.PELVIS, :2])) < STALLED_M
                            or k - best_k >= 2)  # standing still, or 2 windows without getting closer
-                reach = (float(np.linalg.norm(last[sk.PELVIS, :2] - stage.reach_for[:2]))
-                         if stage.reach_for is not None else np.inf)
-                within = WITHIN_REACH[0] <= reach <= WITHIN_REACH[1]  # the next stage's hand goal is in reach
-                if dist < arrive or ((end or stalled or within) and dist < rule_m):
+                if self._walk_arrived(stage, last, end or stalled)[0]:
                     res.success, res.reason = True, f"arrived ({dist:.2f} m from the goal)"
                     break
             elif stage.kind in ("reach", "release"):
@@ -512,13 +513,25 @@ class RolloutEngine:
                     break  # sit / lie down / stand / get up go on (to the length guard) until their rule holds:
                     # the scheduler ends them early (seated on the seat's edge, half risen)
         else:
-            res.reason = f"length guard: did not end within {limit_s:.0f} s"
+            if not turned_there:
+                res.reason = f"length guard: did not end within {limit_s:.0f} s"
         if stage.kind == "release" and self.objects.held is not None and res.release_frame is None:
             rel = self.objects.release(len(state.joints) - 1)  # let go anyway: the object falls where it is
             res.release_frame, res.released_by, res.drop = len(state.joints) - 1, "guard", rel.drop.to_dict()
         res.end, res.progress = len(state.joints), progress
         res.seconds = time.perf_counter() - t_start
         return res
+
+    def _walk_arrived(self, stage: Stage, pose: np.ndarray, settled: bool) -> tuple[bool, float]:
+        """(arrived, distance m to the goal) of a walk whose body is at ``pose`` (28, 3): within its
+        ``arrive_m``, or within the strict rule's radius (less ``ARRIVE_SLACK_M``) when ``settled`` (the
+        scheduler ends it, or it stalled) or the next stage's hand goal is ``WITHIN_REACH``."""
+        rule_m = self.settings.arrive_m - ARRIVE_SLACK_M  # the strict radius, less what the played body may differ
+        arrive = rule_m if stage.arrive_m is None else min(rule_m, stage.arrive_m)
+        dist = float(np.linalg.norm(pose[sk.PELVIS, :2] - stage.pelvis_goal))
+        reach = float(np.linalg.norm(pose[sk.PELVIS, :2] - stage.reach_for[:2])) if stage.reach_for is not None else np.inf
+        within = WITHIN_REACH[0] <= reach <= WITHIN_REACH[1]  # the next stage's hand goal is in reach
+        return dist < arrive or ((settled or within) and dist < rule_m), dist
 
     def _turn(self, state: RolloutState, stage: Stage, path: np.ndarray, res: StageResult, threshold: float) -> None:
         """Turn on the spot when the way to go is ``threshold`` rad or more off the heading, as the
