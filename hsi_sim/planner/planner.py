@@ -11,10 +11,12 @@ sits or lies and the step needs its feet:
   ``seating.sit_target`` (the anchor moved forward on deep seats);
 - lie on X: walk beside the lie anchor (0.85 m to either side, the nearer), lie_down with
   pelvis_goal = the lie anchor; stand up / get up: stand_up when sitting, get_up when lying;
-- pick up X: walk to the planning-map cell 0.45-0.75 m from the grasp point nearest the
-  character (in its connected part of the floor), reach pick_up with hand_goal = the grasp
-  point at the object's current pose, hand = right unless the grasp point is more than
-  CLEARLY_LEFT m to the left of the arrival heading;
+- pick up X: walk to the planning-map cell 0.45-0.75 m from the grasp point that the character
+  walks to soonest (in its connected part of the floor; every spot below is chosen so), reach
+  pick_up with hand_goal = the grasp point at the object's current pose, hand = right unless the
+  grasp point is more than CLEARLY_LEFT m to the left of the arrival heading; "pick up X and put
+  it on Y" takes, of X's kind, the nearest one with room on Y; a walk to a grasp, place or touch
+  spot carries the hand goal (``Stage.reach_for``: it may end once that is within reach);
 - put X on Y: carry to a cell 0.45-0.75 m from Y's place anchor (the one nearest COMFORT_Z m
   high that has free room for X), release put_down with hand_goal = the free surface point nearest
   the spot (``placing.free_place_point``: X as it rests, at any yaw, goes into nothing there;
