@@ -809,8 +809,11 @@ def test_a_walk_to_a_reach_spot_ends_once_the_hand_goal_is_within_reach(scene, t
 
 
 def test_a_turn_on_the_spot_that_brings_the_walk_within_reach_ends_it(scene, tiny_policy, monkeypatch):
-    """A walk whose spot lies behind turns first; when the turn leaves the pelvis inside the rule's radius
-    of the spot with the next hand goal WITHIN_REACH, the walk has arrived without a walking window."""
+    """A walk whose spot lies behind turns first; when a turn window leaves the pelvis inside the rule's
+    radius of the spot with the next hand goal WITHIN_REACH, the walk has arrived there: no more turn
+    windows, no walking window."""
+    from hsi_sim.rollout import engine as eng
+
     engine = RolloutEngine(scene, tiny_policy, RolloutSettings(seed=0, max_windows=4))
     nav = scene.walkable(0.25)
     here = nav.nearest_walkable(np.array([0.0, 0.0]), 3.0)
@@ -822,10 +825,10 @@ def test_a_turn_on_the_spot_that_brings_the_walk_within_reach_ends_it(scene, tin
         return np.repeat(np.asarray(state.joints10[-1])[None], engine.cfg.frames - engine.cfg.history, axis=0), 0.0
 
     monkeypatch.setattr(engine, "_window", turn_in_place)
-    for reach_for, windows_of_walk in ((np.r_[here + (-0.2, 0.55), 0.8], 0), (None, 1)):
+    for reach_for, windows_of_walk, turns in ((np.r_[here + (-0.2, 0.55), 0.8], 0, 1), (None, 1, eng.TURN_WINDOWS)):
         walked.clear()
         state = engine.begin(_pose_at(here))
         res = engine.run_stage(state, Stage("locomotion", "walk", "walk to the table", pelvis_goal=spot, arrive_m=0.12,
                                             reach_for=reach_for))
-        assert res.success and res.turn_windows >= 1
+        assert res.success and res.turn_windows == turns
         assert walked.count("walk") == windows_of_walk, (walked, res.reason)

@@ -28,8 +28,8 @@ Stage ends and success:
   rule's tolerance) when p ≥ threshold, the walk stopped (a window's pelvis moved < ``STALLED_M``,
   or 2 windows came no closer) or the next stage's hand goal is ``WITHIN_REACH`` (``Stage.reach_for``:
   a walk to a grasp, place or touch spot need not find the spot's last centimetres) — the settings'
-  radius less ``ARRIVE_SLACK_M``, as the played body is judged; tested after each window, and after
-  the turn on the spot a walk may start with (a short walk the turn already made);
+  radius less ``ARRIVE_SLACK_M``, as the played body is judged; tested after each window, those of
+  the turn on the spot a walk may start with included (a short walk the turn already made);
 - reach: a pick-up — either hand's index knuckle at its closest to the grasp point, closer than
   ``grasp_m`` — then p ≥ threshold or one more window; the weld switches on at that frame (a touch,
   of furniture or of a movable object: the closest approach closer than ``touch_m``, the hand moving
@@ -71,6 +71,7 @@ count in every case."""
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import mujoco
@@ -445,8 +446,9 @@ class RolloutEngine:
         self._current = res  # the stage in progress, kept in the record when interrupted
         turned_there = False  # a turn on the spot that brought the walk within its arrival rule
         if turning:
-            self._turn(state, stage, path, res, TURN_BEFORE_WALK)
-            turned_there = res.turn_windows > 0 and self._walk_arrived(stage, state.joints[-1], False)[0]
+            there = lambda: self._walk_arrived(stage, state.joints[-1], False)[0]  # noqa: E731
+            self._turn(state, stage, path, res, TURN_BEFORE_WALK, there)
+            turned_there = res.turn_windows > 0 and there()
         seat = self._anchors.get(stage.anchor_site or "") if stage.motion_type == "sit_down" else None
         if seat is not None and s.turn_first:  # back to the seat first: the sit is left a step back and down
             self._turn_to(state, stage, float(seat.facing), res, TURN_BEFORE_SIT)
@@ -533,20 +535,22 @@ class RolloutEngine:
         within = WITHIN_REACH[0] <= reach <= WITHIN_REACH[1]  # the next stage's hand goal is in reach
         return dist < arrive or ((settled or within) and dist < rule_m), dist
 
-    def _turn(self, state: RolloutState, stage: Stage, path: np.ndarray, res: StageResult, threshold: float) -> None:
+    def _turn(self, state: RolloutState, stage: Stage, path: np.ndarray, res: StageResult, threshold: float,
+              done: Callable[[], bool] | None = None) -> None:
         """Turn on the spot when the way to go is ``threshold`` rad or more off the heading, as the
         corpus does before its walks (their windows all start facing the path; the model alone
         dithers with its goal behind it): :meth:`_turn_to` the way ahead's direction."""
         pelvis = state.joints10[-1][sk.PELVIS, :2]
         ahead = steering_point(self.nav, pelvis, path, self.settings.lookahead_m, self.settings.speed_m) - pelvis
         if float(np.linalg.norm(ahead)) >= 0.1:
-            self._turn_to(state, stage, float(np.arctan2(ahead[1], ahead[0])), res, threshold)
+            self._turn_to(state, stage, float(np.arctan2(ahead[1], ahead[0])), res, threshold, done)
 
-    def _turn_to(self, state: RolloutState, stage: Stage, want: float, res: StageResult, threshold: float) -> None:
+    def _turn_to(self, state: RolloutState, stage: Stage, want: float, res: StageResult, threshold: float,
+                 done: Callable[[], bool] | None = None) -> None:
         """Turn on the spot to face ``want`` (rad, world) when the heading is ``threshold`` rad or more off
         it: windows with the corpus's turn text, ``want`` as their facing goal, and
-        ``guidance.TurnGuidance`` (with guides), until facing within ``TURNED`` (at most ``TURN_WINDOWS``);
-        they count towards ``res`` (``res.turn_windows``)."""
+        ``guidance.TurnGuidance`` (with guides), until facing within ``TURNED`` (at most ``TURN_WINDOWS``)
+        or ``done()`` (a walk that has arrived); they count towards ``res`` (``res.turn_windows``)."""
         off = lambda pose: abs(float((want - sk.heading(pose) + np.pi) % (2 * np.pi) - np.pi))  # noqa: E731
         if off(state.joints10[-1]) < threshold:
             return
@@ -562,7 +566,7 @@ class RolloutEngine:
             self._after_window(state)
             res.windows += 1
             res.turn_windows += 1
-            if off(state.joints10[-1]) < TURNED:
+            if off(state.joints10[-1]) < TURNED or (done is not None and done()):
                 break
 
     def hold(self, state: RolloutState, res: StageResult, windows: int, seated: bool = False) -> None:
