@@ -11,9 +11,10 @@ first turns on the spot (``_turn``), as every corpus walk starts facing its path
 given the way ahead's direction as its facing goal, as the corpus's turns carry the heading they end
 in, and sampled from the generator the policy routes turns to), and a sit whose seat faces
 ``TURN_BEFORE_SIT`` or more away from the heading first turns its back to the seat (``_turn_to``
-the seat's facing: the model alone leaves big turns half made); the generator samples the window (history kept exactly, hand-penetration guidance in the last
-denoising steps, the standing body of locomotion / reach / release shifted out of furniture
-(``guidance.BodyGuidance``), and for reach / release the predicted hand pulled onto its target there,
+the seat's facing: the model alone leaves big turns half made); the generator samples the window
+(history kept exactly, hand-penetration guidance in the last denoising steps, the standing body of
+locomotion / reach / release shifted out of furniture (``guidance.BodyGuidance``), and for reach /
+release the predicted hand pulled onto its target there,
 ``guidance.ReachGuidance``, and for sit / lie down the lowered body onto its pelvis goal,
 ``guidance.SeatGuidance``); its 14 new frames are appended as they are (the next window's history)
 and, fitted to the policy's skeleton (the bone lengths and rigid groups of the training data,
@@ -459,7 +460,7 @@ class RolloutEngine:
         best_dist, best_k = np.inf, 0
         if turned_there:
             dist = float(np.linalg.norm(state.joints[-1][sk.PELVIS, :2] - stage.pelvis_goal))
-            res.success, res.reason = True, f"arrived ({dist:.2f} m from the goal, turning)"
+            res.success, res.reason, res.arrive_m = True, f"arrived ({dist:.2f} m from the goal, turning)", s.arrive_m
         for k in range(0 if turned_there else max_windows):
             pelvis = state.joints10[-1][sk.PELVIS, :2]
             steer = s.subgoals if s.subgoals is not None else \
