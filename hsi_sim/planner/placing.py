@@ -20,7 +20,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from hsi_sim.scene import Scene
-from hsi_sim.scene.contact import penetration
+from hsi_sim.scene.contact import penetration, set_object_poses
 from hsi_sim.scene.loader import Anchor
 from hsi_sim.vocabulary.actions import OVER_SURFACE_M, PLACE_MARGIN_M
 
@@ -74,9 +74,9 @@ def free_place_point(scene: Scene, place: Anchor, name: str, rest_pose: np.ndarr
     z = float(place.pos[2] + resting_base(rest_pose, scene.object(name).aabb) + CLEAR_M)
     rest = Rotation.from_quat(rest_pose[3:], scalar_first=True)
     quats = [(Rotation.from_euler("z", a) * rest).as_quat(scalar_first=True) for a in YAWS]
-    others = {k: v for k, v in object_poses.items() if k != name}
     data = scene.make_data() if data is None else data
+    set_object_poses(scene, data, {k: v for k, v in object_poses.items() if k != name})  # once: only name moves
     for xy in place_candidates(place, toward_xy):
-        if all(penetration(scene, name, np.r_[xy, z, q], others, data) <= TOUCH_M for q in quats):
+        if all(penetration(scene, name, np.r_[xy, z, q], None, data) <= TOUCH_M for q in quats):
             return np.array([xy[0], xy[1], z])
     return None

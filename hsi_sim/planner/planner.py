@@ -95,6 +95,11 @@ def _unit(yaw: float) -> np.ndarray:
     return np.array([math.cos(yaw), math.sin(yaw)])
 
 
+def _has_place(o: SceneObject) -> bool:
+    """Furniture with a place surface (things can be put on it)."""
+    return not o.dynamic and any(a.kind == "place" for a in o.anchors)
+
+
 @dataclass
 class _World:
     """What planning one instruction changes: the character and where the objects are."""
@@ -559,10 +564,12 @@ class Planner:
         graspable = lambda o: o.dynamic and o.name in self._grasp_local  # noqa: E731
         if ref is not None:
             name = self._ground(ref, w, graspable, "pick up")
-            if w.then_on is not None and ref.near is None and not ref.is_pronoun and not self._fits(name, w.then_on, w):
+            dest = self._surface_kind(w.then_on, w) if w.then_on is not None and ref.near is None \
+                and not ref.is_pronoun else None
+            if dest is not None and not self._fits(name, dest, w):
                 # "pick up the book and put it on the bed": of its kind, the nearest one that has room there
                 same = [o for o in self.scene.index.objects.values() if graspable(o) and o.category == self._cat(name)
-                        and self._fits(o.name, w.then_on, w)]
+                        and self._fits(o.name, dest, w)]
                 if same:
                     name = min(same, key=lambda o: footprint_distance(w.state.pelvis_xy, o.aabb)).name
                     w.last = name
@@ -634,10 +641,9 @@ class Planner:
 
     def _put(self, ref: Ref | None, dest: Ref | None, w: _World, goal: np.ndarray | None) -> list[Stage]:
         name, stages = self._held_for(ref, w, "put down")
-        has_place = lambda o: not o.dynamic and any(a.kind == "place" for a in o.anchors)  # noqa: E731
-        roomy = lambda o: has_place(o) and self._room(o, name, w) is not None  # noqa: E731
+        roomy = lambda o: _has_place(o) and self._room(o, name, w) is not None  # noqa: E731
         if dest is not None:
-            support = self._ground(dest, w, has_place, "put things on")
+            support = self._ground(dest, w, _has_place, "put things on")
             if self._room(self.scene.index.objects[support], name, w) is None:  # another of its kind with room
                 full, cat = support, self._cat(support)
                 try:
@@ -686,20 +692,21 @@ class Planner:
             w.last_place = support
         return stages
 
-    def _fits(self, name: str, dest: Ref, w: _World) -> bool:
-        """Whether ``name`` has room on some surface of the kind ``dest`` names (as grounded from here);
-        True for "there" and when ``dest`` grounds to nothing (the put-down says what is wrong)."""
-        has_place = lambda o: not o.dynamic and any(a.kind == "place" for a in o.anchors)  # noqa: E731
+    def _surface_kind(self, dest: Ref, w: _World) -> str | None:
+        """The category of the surface ``dest`` names, as grounded from here; None for "there" and when it
+        grounds to nothing (the put-down says what is wrong)."""
         if dest.is_pronoun or dest.is_place_pronoun:
-            return True
+            return None
         try:
-            first = self.grounder.ground(dest.words, dest.near, w.state.pelvis_xy, has_place, "put things on",
-                                         self._centre(w))
+            return self._cat(self.grounder.ground(dest.words, dest.near, w.state.pelvis_xy, _has_place, "put things on",
+                                                  self._centre(w)))
         except UserError:
-            return True
-        cat = self._cat(first)
+            return None
+
+    def _fits(self, name: str, kind: str, w: _World) -> bool:
+        """Whether ``name`` has room on some surface of category ``kind``."""
         return any(self._room(o, name, w) is not None for o in self.scene.index.objects.values()
-                   if has_place(o) and o.category == cat)
+                   if _has_place(o) and o.category == kind)
 
     def _room(self, obj: SceneObject, name: str, w: _World) -> tuple[Anchor, np.ndarray] | None:
         """The place anchor of ``obj`` (the one nearest COMFORT_Z first, :meth:`_place_anchor`'s order) that

@@ -447,7 +447,7 @@ class RolloutEngine:
         self._current = res  # the stage in progress, kept in the record when interrupted
         turned_there = False  # a turn on the spot that brought the walk within its arrival rule
         if turning:
-            there = lambda: self._walk_arrived(stage, state.joints[-1], False)[0]  # noqa: E731
+            there = lambda: self._walk_arrived(stage, state.joints[-1], False)  # noqa: E731
             self._turn(state, stage, path, res, TURN_BEFORE_WALK, there)
             turned_there = res.turn_windows > 0 and there()
         seat = self._anchors.get(stage.anchor_site or "") if stage.motion_type == "sit_down" else None
@@ -458,10 +458,11 @@ class RolloutEngine:
             max_windows, limit_s = s.max_windows, s.max_windows * (self.cfg.frames - self.cfg.history) / self.cfg.fps
         progress, after_event = 0, None
         best_dist, best_k = np.inf, 0
-        if turned_there:
-            dist = float(np.linalg.norm(state.joints[-1][sk.PELVIS, :2] - stage.pelvis_goal))
-            res.success, res.reason, res.arrive_m = True, f"arrived ({dist:.2f} m from the goal, turning)", s.arrive_m
-        for k in range(0 if turned_there else max_windows):
+        for k in range(max_windows):
+            if turned_there:  # the turn the walk began with took it there
+                dist = float(np.linalg.norm(state.joints[-1][sk.PELVIS, :2] - stage.pelvis_goal))
+                res.success, res.reason, res.arrive_m = True, f"arrived ({dist:.2f} m from the goal, turning)", s.arrive_m
+                break
             pelvis = state.joints10[-1][sk.PELVIS, :2]
             steer = s.subgoals if s.subgoals is not None else \
                 self.policy.generator_for(LOCOMOTION).cfg.locomotion_goal == "path"
@@ -498,7 +499,7 @@ class RolloutEngine:
                     best_dist, best_k = dist, k
                 stalled = (float(np.linalg.norm(new10[-1, sk.PELVIS, :2] - new10[0, sk.PELVIS, :2])) < STALLED_M
                            or k - best_k >= 2)  # standing still, or 2 windows without getting closer
-                if self._walk_arrived(stage, last, end or stalled)[0]:
+                if self._walk_arrived(stage, last, end or stalled):
                     res.success, res.reason = True, f"arrived ({dist:.2f} m from the goal)"
                     break
             elif stage.kind in ("reach", "release"):
@@ -516,8 +517,7 @@ class RolloutEngine:
                     break  # sit / lie down / stand / get up go on (to the length guard) until their rule holds:
                     # the scheduler ends them early (seated on the seat's edge, half risen)
         else:
-            if not turned_there:
-                res.reason = f"length guard: did not end within {limit_s:.0f} s"
+            res.reason = f"length guard: did not end within {limit_s:.0f} s"
         if stage.kind == "release" and self.objects.held is not None and res.release_frame is None:
             rel = self.objects.release(len(state.joints) - 1)  # let go anyway: the object falls where it is
             res.release_frame, res.released_by, res.drop = len(state.joints) - 1, "guard", rel.drop.to_dict()
@@ -525,8 +525,8 @@ class RolloutEngine:
         res.seconds = time.perf_counter() - t_start
         return res
 
-    def _walk_arrived(self, stage: Stage, pose: np.ndarray, settled: bool) -> tuple[bool, float]:
-        """(arrived, distance m to the goal) of a walk whose body is at ``pose`` (28, 3): within its
+    def _walk_arrived(self, stage: Stage, pose: np.ndarray, settled: bool) -> bool:
+        """Whether a walk whose body is at ``pose`` (28, 3) has arrived: within its
         ``arrive_m``, or within the strict rule's radius (less ``ARRIVE_SLACK_M``) when ``settled`` (the
         scheduler ends it, or it stalled) or the next stage's hand goal is ``WITHIN_REACH``."""
         rule_m = self.settings.arrive_m - ARRIVE_SLACK_M  # the strict radius, less what the played body may differ
@@ -534,7 +534,7 @@ class RolloutEngine:
         dist = float(np.linalg.norm(pose[sk.PELVIS, :2] - stage.pelvis_goal))
         reach = float(np.linalg.norm(pose[sk.PELVIS, :2] - stage.reach_for[:2])) if stage.reach_for is not None else np.inf
         within = WITHIN_REACH[0] <= reach <= WITHIN_REACH[1]  # the next stage's hand goal is in reach
-        return dist < arrive or ((settled or within) and dist < rule_m), dist
+        return dist < arrive or ((settled or within) and dist < rule_m)
 
     def _turn(self, state: RolloutState, stage: Stage, path: np.ndarray, res: StageResult, threshold: float,
               done: Callable[[], bool] | None = None) -> None:

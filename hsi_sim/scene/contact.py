@@ -6,6 +6,8 @@ surface. The humanoid's geoms never count (it is kinematic; held objects pass it
 
 from __future__ import annotations
 
+import weakref
+
 import mujoco
 import numpy as np
 
@@ -13,29 +15,35 @@ from hsi_sim.scene import format as fmt
 from hsi_sim.scene.loader import Scene
 
 
-_MASKS: dict[int, tuple[mujoco.MjModel, np.ndarray]] = {}  # id(model) -> (model, its humanoid mask)
+_MASKS: "weakref.WeakKeyDictionary[mujoco.MjModel, np.ndarray]" = weakref.WeakKeyDictionary()
 
 
 def humanoid_geoms(model: mujoco.MjModel) -> np.ndarray:
     """Boolean mask (ngeom,) of the humanoid's geoms (bodies named with the humanoid prefix); kept per
-    model (a copy is returned)."""
-    hit = _MASKS.get(id(model))
-    if hit is None or hit[0] is not model:
+    model while it lives (a copy is returned)."""
+    mask = _MASKS.get(model)
+    if mask is None:
         names = [model.body(int(b)).name for b in model.geom_bodyid]
-        hit = _MASKS[id(model)] = (model, np.array([n.startswith(fmt.HUMANOID_PREFIX) for n in names], dtype=bool))
-    return hit[1].copy()
+        mask = _MASKS[model] = np.array([n.startswith(fmt.HUMANOID_PREFIX) for n in names], dtype=bool)
+    return mask.copy()
 
 
-def penetration(scene: Scene, name: str, pose: np.ndarray, object_poses: dict[str, np.ndarray],
+def set_object_poses(scene: Scene, data: mujoco.MjData, poses: dict[str, np.ndarray]) -> None:
+    """Put the dynamic objects ``poses`` {name: (7,)} into ``data.qpos``."""
+    if poses:
+        data.qpos[scene.object_qpos_index(list(poses))] = np.stack([np.asarray(q) for q in poses.values()])
+
+
+def penetration(scene: Scene, name: str, pose: np.ndarray, object_poses: dict[str, np.ndarray] | None,
                 data: mujoco.MjData | None = None) -> float:
     """How deep (m, >= 0) the object ``name`` at ``pose`` (7,) is inside the scene's geoms and the
     other objects at ``object_poses`` (the humanoid ignored): the deepest MuJoCo contact; 0 when it
-    touches nothing. ``data``: a scratch MjData of ``scene.model`` to reuse (one is made otherwise)."""
+    touches nothing. ``data``: a scratch MjData of ``scene.model`` to reuse (one is made otherwise);
+    ``object_poses`` None: the others as ``data`` already has them (:func:`set_object_poses`)."""
     model = scene.model
     data = scene.make_data() if data is None else data
-    for other, q in object_poses.items():
-        if other != name:
-            data.qpos[scene.object_qpos_index([other])[0]] = q
+    if object_poses is not None:
+        set_object_poses(scene, data, {k: v for k, v in object_poses.items() if k != name})
     data.qpos[scene.object_qpos_index([name])[0]] = pose
     mujoco.mj_kinematics(model, data)  # geom poses, then the contacts (all this needs of mj_forward)
     mujoco.mj_collision(model, data)
