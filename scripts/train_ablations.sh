@@ -4,16 +4,19 @@
 #   ours_<STEPS>        configs/path_goals.json
 #   no_frame_<STEPS>    configs/ablation_no_frame.json   (text without the progress frame embedding)
 #   single_grid_<STEPS> configs/ablation_single_grid.json (one voxel grid instead of the dual grid)
-# Resumable: rerun the same command and each run continues from OUT/resume. Then:
+# RUNS picks some of them (default: all three, in this order). Resumable: rerun the same command and
+# each run continues from OUT/resume. Then:
 #   hsi-sim eval --suite interaction --ablation ours_<STEPS> data/ablations/ours_<STEPS> \
 #     --ablation no_frame_<STEPS> data/ablations/no_frame_<STEPS> --ablation single_grid_<STEPS> ... --out out/eval
 set -euo pipefail
 cd "$(dirname "$0")/.."
 STEPS="${STEPS:-800}"
 HOURS="${HOURS:-0.6}"  # per run: a wall-clock cap (resumable), in case the machine is busy
-for run in "ours:configs/path_goals.json" "no_frame:configs/ablation_no_frame.json" \
-           "single_grid:configs/ablation_single_grid.json"; do
-  name="${run%%:*}"; config="${run#*:}"
+RUNS="${RUNS:-ours no_frame single_grid}"
+declare -A CONFIG=([ours]=configs/path_goals.json [no_frame]=configs/ablation_no_frame.json
+                   [single_grid]=configs/ablation_single_grid.json)
+for name in $RUNS; do
+  config="${CONFIG[$name]:?unknown run $name: pick from ours no_frame single_grid}"
   .venv/bin/hsi-sim train generator --corpus data/corpus/default --eval-corpus data/corpus/eval \
     --out "data/ablations/${name}_${STEPS}" --config "$config" --steps "$STEPS" --max-hours "$HOURS" --resume
 done

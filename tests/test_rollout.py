@@ -832,3 +832,54 @@ def test_a_turn_on_the_spot_that_brings_the_walk_within_reach_ends_it(scene, tin
                                             reach_for=reach_for))
         assert res.success and res.turn_windows == turns
         assert walked.count("walk") == windows_of_walk, (walked, res.reason)
+
+
+def test_a_walk_ends_at_the_frame_it_arrives_and_a_turn_at_the_frame_it_faces_the_way(scene, tiny_policy,
+                                                                                        monkeypatch):
+    """The generator walks on through a spot it reaches mid-window, and its turn windows walk off
+    after the turn: a walk ends at its first 10 fps frame inside the radius (8 cm a frame, 0.35 m
+    to go: the third), and a turn on the spot at its first frame facing the way within TURNED
+    (15 deg a frame, 180 deg to turn: the eleventh); the rest of each window is dropped."""
+    from hsi_sim.rollout import engine as eng
+
+    nav = scene.walkable(0.25)
+    here = nav.nearest_walkable(np.array([0.0, 0.0]), 3.0)
+    k = tiny_policy.generator.cfg.frames - tiny_policy.generator.cfg.history
+
+    def walk_x(state, stage, text, progress, subgoal, heading_goal=None):
+        last = np.asarray(state.joints10[-1])
+        return last + (0.08 * np.arange(1, k + 1))[:, None, None] * np.array([1.0, 0.0, 0.0]), 0.0
+
+    engine = RolloutEngine(scene, tiny_policy, RolloutSettings(seed=0, max_windows=2, turn_first=False))
+    monkeypatch.setattr(engine, "_window", walk_x)
+    state = engine.begin(_pose_at(here))
+    res = engine.run_stage(state, Stage("locomotion", "walk", "walk to the table", pelvis_goal=here + (0.35, 0.0),
+                                        arrive_m=0.12))
+    assert res.success and res.windows == 1
+    assert len(state.joints10) == 2 + 3 and len(state.joints) == 1 + 3 * engine.step
+    assert np.linalg.norm(state.joints[-1][sk.PELVIS, :2] - (here + (0.35, 0.0))) == pytest.approx(0.11, abs=0.01)
+
+    walk_asked, wanted = [], []
+
+    def turn_then_stand(state, stage, text, progress, subgoal, heading_goal=None):
+        last = np.asarray(state.joints10[-1])
+        if stage.motion_type != "turn":
+            walk_asked.append(len(state.joints10))
+            return np.repeat(last[None], k, axis=0), 0.0
+        wanted.append(heading_goal)
+        out = []
+        for j in range(1, k + 1):
+            a = np.deg2rad(15.0 * j)
+            rot = np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]])
+            out.append((last - last[sk.PELVIS]) @ rot.T + last[sk.PELVIS])
+        return np.stack(out), 0.0
+
+    engine = RolloutEngine(scene, tiny_policy, RolloutSettings(seed=0, max_windows=1))
+    monkeypatch.setattr(engine, "_window", turn_then_stand)
+    state = engine.begin(_pose_at(here))
+    res = engine.run_stage(state, Stage("locomotion", "walk", "walk to the table",
+                                        pelvis_goal=nav.nearest_walkable(here + (-1.0, 0.0), 0.3)))
+    assert res.turn_windows == 1 and len(wanted) == 1 and len(walk_asked) == 1
+    turn = state.joints10[2: walk_asked[0]]  # the turn's frames, before the walk's window
+    off = [abs(float((wanted[0] - sk.heading(p) + np.pi) % (2 * np.pi) - np.pi)) for p in turn]
+    assert off[-1] < eng.TURNED and min(off[:-1]) >= eng.TURNED and len(turn) < k  # cut at the first frame facing the way

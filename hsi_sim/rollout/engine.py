@@ -29,8 +29,11 @@ Stage ends and success:
   rule's tolerance) when p ≥ threshold, the walk stopped (a window's pelvis moved < ``STALLED_M``,
   or 2 windows came no closer) or the next stage's hand goal is ``WITHIN_REACH`` (``Stage.reach_for``:
   a walk to a grasp, place or touch spot need not find the spot's last centimetres) — the settings'
-  radius less ``ARRIVE_SLACK_M``, as the played body is judged; tested after each window, those of
-  the turn on the spot a walk may start with included (a short walk the turn already made);
+  radius less ``ARRIVE_SLACK_M``, as the played body is judged. The radius and the reach are tested at
+  every generated frame (10 fps), those of the turn on the spot a walk may start with included (a
+  short walk the turn already made): the walk ends at the first frame that arrives, the rest of its
+  window dropped (the generator walks on through a spot it reached mid-window); p and the stall at
+  each window's end;
 - reach: a pick-up — either hand's index knuckle at its closest to the grasp point, closer than
   ``grasp_m`` — then p ≥ threshold or one more window; the weld switches on at that frame (a touch,
   of furniture or of a movable object: the closest approach closer than ``touch_m``, the hand moving
@@ -447,9 +450,9 @@ class RolloutEngine:
         self._current = res  # the stage in progress, kept in the record when interrupted
         turned_there = False  # a turn on the spot that brought the walk within its arrival rule
         if turning:
-            there = lambda: self._walk_arrived(stage, state.joints[-1], False)  # noqa: E731
+            there = lambda pose: self._walk_arrived(stage, pose, False)  # noqa: E731
             self._turn(state, stage, path, res, TURN_BEFORE_WALK, there)
-            turned_there = res.turn_windows > 0 and there()
+            turned_there = res.turn_windows > 0 and there(state.joints10[-1])
         seat = self._anchors.get(stage.anchor_site or "") if stage.motion_type == "sit_down" else None
         if seat is not None and s.turn_first:  # back to the seat first: the sit is left a step back and down
             self._turn_to(state, stage, float(seat.facing), res, TURN_BEFORE_SIT)
@@ -478,6 +481,9 @@ class RolloutEngine:
             subgoal = None if path is None else path[-1] if not steer or s.straight_line else \
                 steering_point(self.nav, pelvis, path, s.lookahead_m, s.speed_m)
             new10, p = self._window(state, stage, text, progress, subgoal)
+            arrived = False
+            if stage.kind == LOCOMOTION:  # the walk ends at the frame it arrives, not at the window's end
+                new10, arrived = first_frames(new10, lambda pose: self._walk_arrived(stage, pose, False))
             res.windows, res.end_probability = res.turn_windows + k + 1, p
             progress += (self.cfg.frames - self.cfg.history) * self.step
             fine = self._append(state, new10)
@@ -499,7 +505,7 @@ class RolloutEngine:
                     best_dist, best_k = dist, k
                 stalled = (float(np.linalg.norm(new10[-1, sk.PELVIS, :2] - new10[0, sk.PELVIS, :2])) < STALLED_M
                            or k - best_k >= 2)  # standing still, or 2 windows without getting closer
-                if self._walk_arrived(stage, last, end or stalled):
+                if arrived or self._walk_arrived(stage, last, end or stalled):
                     res.success, res.reason = True, f"arrived ({dist:.2f} m from the goal)"
                     break
             elif stage.kind in ("reach", "release"):
@@ -537,7 +543,7 @@ class RolloutEngine:
         return dist < arrive or ((settled or within) and dist < rule_m)
 
     def _turn(self, state: RolloutState, stage: Stage, path: np.ndarray, res: StageResult, threshold: float,
-              done: Callable[[], bool] | None = None) -> None:
+              done: Callable[[np.ndarray], bool] | None = None) -> None:
         """Turn on the spot when the way to go is ``threshold`` rad or more off the heading, as the
         corpus does before its walks (their windows all start facing the path; the model alone
         dithers with its goal behind it): :meth:`_turn_to` the way ahead's direction."""
@@ -547,11 +553,13 @@ class RolloutEngine:
             self._turn_to(state, stage, float(np.arctan2(ahead[1], ahead[0])), res, threshold, done)
 
     def _turn_to(self, state: RolloutState, stage: Stage, want: float, res: StageResult, threshold: float,
-                 done: Callable[[], bool] | None = None) -> None:
+                 done: Callable[[np.ndarray], bool] | None = None) -> None:
         """Turn on the spot to face ``want`` (rad, world) when the heading is ``threshold`` rad or more off
         it: windows with the corpus's turn text, ``want`` as their facing goal, and
-        ``guidance.TurnGuidance`` (with guides), until facing within ``TURNED`` (at most ``TURN_WINDOWS``)
-        or ``done()`` (a walk that has arrived); they count towards ``res`` (``res.turn_windows``)."""
+        ``guidance.TurnGuidance`` (with guides), until the frame (10 fps) facing within ``TURNED`` (at most
+        ``TURN_WINDOWS``) or ``done(pose)`` (a walk that has arrived): the rest of that window is dropped
+        (every corpus turn is followed by a walk, and so are the generator's turn windows); they count
+        towards ``res`` (``res.turn_windows``)."""
         off = lambda pose: abs(float((want - sk.heading(pose) + np.pi) % (2 * np.pi) - np.pi))  # noqa: E731
         if off(state.joints10[-1]) < threshold:
             return
@@ -560,6 +568,7 @@ class RolloutEngine:
         progress = 0
         for _ in range(TURN_WINDOWS):
             new10, _p = self._window(state, turn, text, progress, None, heading_goal=want)
+            new10, turned = first_frames(new10, lambda pose: off(pose) < TURNED or (done is not None and done(pose)))
             progress += (self.cfg.frames - self.cfg.history) * self.step
             fine = self._append(state, new10)
             self._objects(state, turn, fine, len(state.joints), res)
@@ -567,7 +576,7 @@ class RolloutEngine:
             self._after_window(state)
             res.windows += 1
             res.turn_windows += 1
-            if off(state.joints10[-1]) < TURNED or (done is not None and done()):
+            if turned:
                 break
 
     def hold(self, state: RolloutState, res: StageResult, windows: int, seated: bool = False) -> None:
@@ -736,3 +745,12 @@ class RolloutEngine:
             if not res.success:
                 break
         return state
+
+
+def first_frames(window: np.ndarray, stop: Callable[[np.ndarray], bool]) -> tuple[np.ndarray, bool]:
+    """A window's frames (K, 28, 3) up to and including the first pose ``stop`` holds for, and whether one
+    did (then the stage it belongs to ends there); all of them when none does."""
+    for j, pose in enumerate(window):
+        if stop(pose):
+            return window[: j + 1], True
+    return window, False
