@@ -308,10 +308,10 @@ class LocomotionDatabase:
                 clips.append((p.stem + MIRRORED, *_mirror(root, local)))
         db = cls._from_clips(clips)
         if file is not None:
-            file.parent.mkdir(parents=True, exist_ok=True)
-            tmp = file.with_name(file.stem + ".partial.npz")
-            np.savez(tmp, **{f.name: getattr(db, f.name) for f in fields(cls)})
-            tmp.replace(file)
+            from hsi_sim.episode.record import atomic_write
+
+            file.parent.mkdir(parents=True, exist_ok=True)  # a temporary file of its own: workers may race here
+            atomic_write(file, lambda tmp: np.savez(tmp, **{f.name: getattr(db, f.name) for f in fields(cls)}))
         return db
 
     @classmethod
