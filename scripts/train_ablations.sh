@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Table 3's trained ablations, each with the same budget as its matching "ours" row (STEPS
-# optimizer steps of the default preset on the default corpus, the path steering goals):
+# optimizer steps of the default preset on CORPUS, default data/corpus/default, the path steering goals):
 #   ours_<STEPS>        configs/path_goals.json
 #   no_frame_<STEPS>    configs/ablation_no_frame.json   (text without the progress frame embedding)
 #   single_grid_<STEPS> configs/ablation_single_grid.json (one voxel grid instead of the dual grid)
@@ -13,10 +13,12 @@ cd "$(dirname "$0")/.."
 STEPS="${STEPS:-800}"
 HOURS="${HOURS:-0.6}"  # per run: a wall-clock cap (resumable), in case the machine is busy
 RUNS="${RUNS:-ours no_frame single_grid}"
+CORPUS="${CORPUS:-data/corpus/default}"
+OUT="${OUT:-data/ablations}"
 declare -A CONFIG=([ours]=configs/path_goals.json [no_frame]=configs/ablation_no_frame.json
                    [single_grid]=configs/ablation_single_grid.json)
 for name in $RUNS; do
   config="${CONFIG[$name]:?unknown run $name: pick from ours no_frame single_grid}"
-  .venv/bin/hsi-sim train generator --corpus data/corpus/default --eval-corpus data/corpus/eval \
-    --out "data/ablations/${name}_${STEPS}" --config "$config" --steps "$STEPS" --max-hours "$HOURS" --resume
+  .venv/bin/hsi-sim train generator --corpus "$CORPUS" --eval-corpus data/corpus/eval \
+    --out "$OUT/${name}_${STEPS}" --config "$config" --steps "$STEPS" --max-hours "$HOURS" --resume
 done
