@@ -839,7 +839,8 @@ def test_a_walk_ends_at_the_frame_it_arrives_and_a_turn_at_the_frame_it_faces_th
     """The generator walks on through a spot it reaches mid-window, and its turn windows walk off
     after the turn: a walk ends at its first 10 fps frame inside the radius (8 cm a frame, 0.35 m
     to go: the third), and a turn on the spot at its first frame facing the way within TURNED
-    (15 deg a frame, 180 deg to turn: the eleventh); the rest of each window is dropped."""
+    (15 deg a frame, 180 deg to turn: the eleventh); the rest of each window is dropped. A carry's
+    windows are kept whole (``WHOLE_WINDOWS``)."""
     from hsi_sim.rollout import engine as eng
 
     nav = scene.walkable(0.25)
@@ -858,6 +859,10 @@ def test_a_walk_ends_at_the_frame_it_arrives_and_a_turn_at_the_frame_it_faces_th
     assert res.success and res.windows == 1
     assert len(state.joints10) == 2 + 3 and len(state.joints) == 1 + 3 * engine.step
     assert np.linalg.norm(state.joints[-1][sk.PELVIS, :2] - (here + (0.35, 0.0))) == pytest.approx(0.11, abs=0.01)
+    state = engine.begin(_pose_at(here))  # a carry keeps its windows whole (the put-down starts standing)
+    res = engine.run_stage(state, Stage("locomotion", "carry", "carry the cup to the table",
+                                        pelvis_goal=here + (0.35, 0.0), arrive_m=0.12))
+    assert len(state.joints10) == 2 + k * res.windows
 
     walk_asked, wanted = [], []
 

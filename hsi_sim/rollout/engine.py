@@ -32,8 +32,8 @@ Stage ends and success:
   radius less ``ARRIVE_SLACK_M``, as the played body is judged. The radius and the reach are tested at
   every generated frame (10 fps), those of the turn on the spot a walk may start with included (a
   short walk the turn already made): the walk ends at the first frame that arrives, the rest of its
-  window dropped (the generator walks on through a spot it reached mid-window); p and the stall at
-  each window's end;
+  window dropped (the generator walks on through a spot it reached mid-window), but for a carry
+  (``WHOLE_WINDOWS``); p and the stall at each window's end;
 - reach: a pick-up — either hand's index knuckle at its closest to the grasp point, closer than
   ``grasp_m`` — then p ≥ threshold or one more window; the weld switches on at that frame (a touch,
   of furniture or of a movable object: the closest approach closer than ``touch_m``, the hand moving
@@ -113,6 +113,9 @@ ON_TARGET_M = 0.02  # m: a hand this close grasps at once (else at its closest a
 REPLAN_M = 0.4  # m: a walk this far from its path plans a new one from where it is
 STALLED_M = 0.05  # m: a locomotion window whose pelvis moved less than this has stopped
 REACHED_M = 0.20  # the paper's "time used" threshold for reaching
+#: locomotion that ends at a window's end, not at the frame it arrives: a put-down begun mid-stride
+#: (every corpus carry ends standing still) tilted, dropped or let go of the object (57 % of 30 against 80 %)
+WHOLE_WINDOWS = ("carry",)
 ARRIVE_SLACK_M = 0.02  # m: a walk ends this far inside the arrival radius (the played pelvis is judged, not the generated)
 BODY_GUIDED = (LOCOMOTION, "reach", "release")  # stages whose body BodyGuidance keeps out of furniture
 SEAT_HEIGHTS = {"sit_down": 0.6, "lie_down": 0.65}  # pelvis height (m) from which seat guidance holds fully
@@ -482,7 +485,7 @@ class RolloutEngine:
                 steering_point(self.nav, pelvis, path, s.lookahead_m, s.speed_m)
             new10, p = self._window(state, stage, text, progress, subgoal)
             arrived = False
-            if stage.kind == LOCOMOTION:  # the walk ends at the frame it arrives, not at the window's end
+            if stage.kind == LOCOMOTION and stage.motion_type not in WHOLE_WINDOWS:  # it ends at the frame it arrives
                 new10, arrived = first_frames(new10, lambda pose: self._walk_arrived(stage, pose, False))
             res.windows, res.end_probability = res.turn_windows + k + 1, p
             progress += (self.cfg.frames - self.cfg.history) * self.step
