@@ -73,24 +73,25 @@ def test_queue_interrupt_pause_and_save(session, tmp_path):
         assert s.generated == held and s.paused and s.busy  # generation holds at the window boundary, unfinished
     finally:
         s.resume()  # a failure here must not leave the shared session paused for the tests after it
-    s.instruct("walk to the armchair", interrupt=True)
+    # across the room: the armchair may be where the cut leaves the character (then no stage is planned)
+    s.instruct("walk to the bookshelf", interrupt=True)
     assert s.wait_idle(120)
     kinds = [(e.kind, e.instruction) for e in s.events[-3:]]
-    assert kinds == [("interrupted", "sit on the sofa"), ("started", "walk to the armchair"),
-                     ("finished", "walk to the armchair")], kinds
+    assert kinds == [("interrupted", "sit on the sofa"), ("started", "walk to the bookshelf"),
+                     ("finished", "walk to the bookshelf")], kinds
     stages = s.stages[n_stages:]
     assert stages[0]["reason"] == "interrupted" and stages[-1]["success"]
     # the second instruction continues from where the first was cut: no jump between the frames
     cut = stages[0]["end_frame"]
     step = np.linalg.norm(s.state.joints[cut] - s.state.joints[cut - 1], axis=-1).max()
     assert step < 0.1
-    # still holding the cup (the state the earlier instruction left), and the walk ended at the armchair
+    # still holding the cup (the state the earlier instruction left), and the walk ended at the bookshelf
     assert s.engine.objects.held is not None and s.engine.objects.held.name == "cup_0"
     ep = s.save(tmp_path / "ep")
     back = load_episode(tmp_path / "ep")
     assert back.frames == ep.frames == s.generated
     assert back.meta["live"] and back.meta["instructions"] == s.instructions
-    assert back.meta["stages"][-1]["text"] == "carry the cup to the armchair"  # planned with the cup in hand
+    assert back.meta["stages"][-1]["text"] == "carry the cup to the bookshelf"  # planned with the cup in hand
     assert "checks" in back.meta and back.meta["stages"][0]["success"]  # the grasp, judged strictly on the played body
 
 
