@@ -839,7 +839,7 @@ def test_a_walk_ends_at_the_frame_it_arrives_and_a_turn_at_the_frame_it_faces_th
     """The generator walks on through a spot it reaches mid-window, and its turn windows walk off
     after the turn: a walk ends at its first 10 fps frame inside the radius (8 cm a frame, 0.35 m
     to go: the third), and a turn on the spot at its first frame facing the way within TURNED
-    (15 deg a frame, 180 deg to turn: the eleventh); the rest of each window is dropped. A carry's
+    (15 deg a frame, the way about behind); the rest of each window is dropped. A carry's
     windows are kept whole (``WHOLE_WINDOWS``)."""
     from hsi_sim.rollout import engine as eng
 
