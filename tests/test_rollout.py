@@ -643,6 +643,37 @@ def test_put_down_lets_go_where_the_object_lands_never_inside_the_furniture(scen
     assert res.drop["travelled_m"] < 0.03
 
 
+def test_put_down_is_not_let_go_into_another_object_on_the_surface(scene, tiny_policy):
+    """Release: a cup lowered onto the remote beside its place (touching the remote, not the table)
+    is held on; it is let go where it then lands on the table, and rests there."""
+    from hsi_sim.rollout.engine import INTO_OTHER_M, RolloutState, StageResult
+
+    engine = RolloutEngine(scene, tiny_policy, RolloutSettings(seed=0))
+    tr = engine.objects
+    cup, remote, table = "cup_0", "remote_0", "coffee_table_0"
+    rest = tr.poses[cup].copy()
+    stage = Stage("release", "put_down", "put the cup on the coffee table", target=cup, hand_goal=rest[:3].copy(),
+                  hand="right", support=table, anchor="place", anchor_site="coffee_table_0:place_0")
+    body = _pose_at(rest[:2] - (0.4, 0.0))
+    tr.grasp(cup, "right", body, frame=0)
+    over = np.r_[tr.poses[remote][:2] - rest[:2], 0.0]  # the cup above the remote
+    onto = [over + (0.0, 0.0, z) for z in np.linspace(0.06, 0.005, 8)]  # lowered into the remote
+    back = [over * (1 - t) + (0.0, 0.0, 0.05) for t in np.linspace(0.0, 1.0, 7)[1:]]  # lifted, back to its place
+    down = [np.array([0.0, 0.0, z]) for z in np.linspace(0.04, -0.004, 7)]  # and set down on the table
+    offsets = np.stack(onto + back + down)
+    assert engine.settings.place_m < np.linalg.norm(over)  # the remote is not at the place point
+    into = tr.depths(cup, np.r_[rest[:3] + onto[-1], rest[3:]])
+    assert into.get(remote, 0.0) > INTO_OTHER_M and table not in into  # on the remote, not the table
+    fine = body[None] + offsets[:, None, :]
+    res = StageResult(stage, start=0)
+    state = RolloutState([body, body], [body], [dict(tr.poses)])
+    engine._objects(state, stage, fine, 1, res)
+    assert res.release_frame is not None and res.released_by == "stage"
+    k = res.release_frame - 1
+    assert k >= len(onto) + len(back)  # let go where it was set down on the table, not on the remote
+    assert res.drop["came_to_rest"] and res.drop["support"] == table and res.drop["travelled_m"] < 0.03
+
+
 def test_stand_up_goes_on_past_the_scheduler_until_standing(scene, tiny_policy, monkeypatch):
     """A stand up the scheduler ends while its strict rule does not hold yet (half risen) goes on, as
     sits and lies do, until the rule holds; a hand-held action ends when the scheduler says."""

@@ -26,9 +26,11 @@ stage's ``reason``. Units: metres, degrees in the reasons; frames at the episode
   after the hand withdrew) the played knuckle within ``TOUCH_M`` of the target;
 - release: the object let go inside the stage (never by the length guard), the played knuckle
   within ``HAND_AT_OBJECT_M`` of the object's grasp site when it is let go (the object follows the
-  generated hand), the object at rest, carried by the named support, its centre over the place surface (the place anchor's box, ``OVER_EDGE_M``
-  slack) and no lower than ``SINK_M`` under it, upright within ``UPRIGHT_DEG`` (its resting up axis
-  against world z) unless its category has no up axis (:data:`NO_UP_AXIS`);
+  generated hand), the object at rest, carried by the named support, its centre (its body box's) over the place surface (the place anchor's box, ``OVER_EDGE_M``
+  slack) and no lower than ``SINK_M`` under it, upright within ``UPRIGHT_DEG`` (the nearest of
+  the body axes it may rest with up, ``scene.rests.up_axes``: its starting up axis, or for a tippy
+  start such as a shelf book on its edge, its broadest face's normal; against world z) unless its
+  category has no up axis (:data:`NO_UP_AXIS`);
 - other interactions (drink, wave …): ended by the stage scheduler, not by the length guard.
 """
 
@@ -38,6 +40,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from hsi_sim import skeleton as sk
+from hsi_sim.scene.rests import box_centre, up_axes
 
 SEATED_S = 1.0
 SIT_XY_M, SIT_Z_M = 0.15, 0.10
@@ -248,7 +251,8 @@ class StageJudge:
         pose = np.asarray(drop["qpos"], np.float64)
         if anchor is not None:
             c, s = np.cos(anchor.facing), np.sin(anchor.facing)
-            dx = pose[:2] - anchor.pos[:2]
+            centre = pose[:3] + Rotation.from_quat(pose[3:], scalar_first=True).apply(box_centre(self.scene, stage["target"]))
+            dx = centre[:2] - anchor.pos[:2]
             local = np.array([c * dx[0] + s * dx[1], -s * dx[0] + c * dx[1]])
             outside = float(np.max(np.abs(local) - anchor.size[:2]))
             if outside > OVER_EDGE_M:
@@ -260,9 +264,8 @@ class StageJudge:
         if obj is not None and obj.category not in NO_UP_AXIS:
             start = self.objects[0, self.names.index(obj.name)] if obj.name in self.names else None
             if start is not None:
-                up = Rotation.from_quat(start[3:], scalar_first=True).inv().apply([0.0, 0.0, 1.0])
-                now = Rotation.from_quat(pose[3:], scalar_first=True).apply(up)
-                tilt = float(np.rad2deg(np.arccos(np.clip(now[2], -1.0, 1.0))))
+                now = Rotation.from_quat(pose[3:], scalar_first=True).apply(up_axes(self.scene, obj.name, start[3:]))
+                tilt = float(np.rad2deg(np.arccos(np.clip(now[:, 2].max(), -1.0, 1.0))))
                 if tilt > UPRIGHT_DEG:
                     return False, f"the object rests tilted {tilt:.0f} deg from upright (rule: <= {UPRIGHT_DEG:.0f} deg)"
         tilt_txt = "" if tilt is None else f", {tilt:.0f} deg from upright"

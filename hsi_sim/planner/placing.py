@@ -1,7 +1,8 @@
 """Free room on a place surface: where a put-down can leave an object without it going into anything.
 
-A point p = (x, y) of a place anchor is free for object o when o, as it rests in the scene file
-(its resting orientation R_rest, which a put-down turns it back to), turned by each of ``YAWS``
+A point p = (x, y) of a place anchor is free for object o when o, as a put-down sets it down (its
+resting orientation R_rest from the scene file, or lying on its broadest face where that rest is
+tippy: ``scene.rests``), turned by each of ``YAWS``
 about z (R = Rz(ψ) R_rest: the carry decides the yaw, not the planner), its lowest point
 ``CLEAR_M`` above the surface, penetrates neither the scene's geoms (the shelf's sides and back
 included) nor the other objects at their poses by more than ``TOUCH_M``
@@ -22,6 +23,7 @@ from scipy.spatial.transform import Rotation
 from hsi_sim.scene import Scene
 from hsi_sim.scene.contact import penetration, set_object_poses
 from hsi_sim.scene.loader import Anchor
+from hsi_sim.scene.rests import box_centre, put_down_rotation, resting_height
 from hsi_sim.vocabulary.actions import OVER_SURFACE_M, PLACE_MARGIN_M
 
 YAWS = np.deg2rad([0.0, 45.0, 90.0, 135.0])  # a footprint turned by 180 deg covers the same box
@@ -68,15 +70,23 @@ def place_candidates(place: Anchor, toward_xy: np.ndarray) -> np.ndarray:
 def free_place_point(scene: Scene, place: Anchor, name: str, rest_pose: np.ndarray,
                      object_poses: dict[str, np.ndarray], toward_xy: np.ndarray,
                      data: mujoco.MjData | None = None) -> np.ndarray | None:
-    """Where ``name``'s origin goes on ``place`` (3,): the first free candidate (module docstring),
-    z = surface + the object's resting base + ``CLEAR_M``; None when no candidate is free.
-    ``rest_pose`` (7,): the object as the scene file has it; ``object_poses``: the others' poses."""
-    z = float(place.pos[2] + resting_base(rest_pose, scene.object(name).aabb) + CLEAR_M)
-    rest = Rotation.from_quat(rest_pose[3:], scalar_first=True)
-    quats = [(Rotation.from_euler("z", a) * rest).as_quat(scalar_first=True) for a in YAWS]
+    """Where ``name``'s place point goes on ``place`` (3,): the first free candidate (module
+    docstring), z = surface + the object's resting base + ``CLEAR_M``; None when no candidate is
+    free. ``rest_pose`` (7,): the object as the scene file has it; ``object_poses``: the others'
+    poses. The place point is the origin, or for an object a put-down lays down
+    (``scene.rests.put_down_rotation``: a shelf book) its box centre's (x, y) at the origin's height."""
+    rest, laid = put_down_rotation(scene, name, rest_pose[3:])
+    turns = [Rotation.from_euler("z", a) * rest for a in YAWS]
+    if laid:
+        base, centre = resting_height(scene, name, rest), box_centre(scene, name)
+        offsets = [-r.apply(centre)[:2] for r in turns]  # origin = place point's (x, y) + this
+    else:
+        base, offsets = resting_base(rest_pose, scene.object(name).aabb), [np.zeros(2)] * len(turns)
+    z = float(place.pos[2] + base + CLEAR_M)
+    quats = [r.as_quat(scalar_first=True) for r in turns]
     data = scene.make_data() if data is None else data
     set_object_poses(scene, data, {k: v for k, v in object_poses.items() if k != name})  # once: only name moves
     for xy in place_candidates(place, toward_xy):
-        if all(penetration(scene, name, np.r_[xy, z, q], None, data) <= TOUCH_M for q in quats):
+        if all(penetration(scene, name, np.r_[xy + o, z, q], None, data) <= TOUCH_M for q, o in zip(quats, offsets)):
             return np.array([xy[0], xy[1], z])
     return None

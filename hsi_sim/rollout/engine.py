@@ -39,11 +39,13 @@ Stage ends and success:
   of furniture or of a movable object: the closest approach closer than ``touch_m``, the hand moving
   away). The generator is not told which hand to use: the stage's hand is the one that grasped or
   came closest (the planned one on a tie), the one the strict rules judge; guides pull the planned one;
-- release: the held object over the place surface (``OVER_SURFACE_M`` inside its edges), its origin
+- release: the held object's place point (``ObjectTracker.place_point``: its origin, or the box
+  centre of an object laid down) over the place surface (``OVER_SURFACE_M`` inside its edges),
   less than ``place_m`` above and at most ``SUNK_M`` below the place point's height (not inside
-  the furniture, as when carried into it from the side), at the first such frame it lands (touches
-  something, not touching the frame before: a hand lets go when the object is set down), else at
-  its closest to the place point, closer than ``place_m`` — the weld switches off there and
+  the furniture, as when carried into it from the side), into nothing but its support deeper than
+  ``INTO_OTHER_M``, at the first such frame it lands (touches its support, not touching it the frame
+  before: a hand lets go when the object is set down), else at its closest to the place point,
+  closer than ``place_m`` (at a window's last frame only within ``ON_TARGET_M``) — the weld switches off there and
   MuJoCo takes the object until it rests; then p ≥ threshold or one more window (either fails
   when p ≥ threshold comes ``REACH_PATIENCE`` windows in without its event; a release that ends
   without reaching the place lets the object go where it is);
@@ -109,7 +111,8 @@ TURN_MID_WALK = np.deg2rad(100.0)  # a walk whose way gets this far off the head
 TURN_BEFORE_SIT = np.deg2rad(90.0)  # a sit whose seat faces this far from the heading starts with a turn on the spot
 MAX_TURN_WINDOWS = 9  # turning windows per locomotion stage, at most
 TURNED = np.deg2rad(20.0)  # facing the way within this ends the turn
-ON_TARGET_M = 0.02  # m: a hand this close grasps at once (else at its closest approach)
+ON_TARGET_M = 0.02  # m: a hand this close grasps at once, a held object this close is let go (else at the closest approach)
+INTO_OTHER_M = 0.005  # m: a held object let go at most this deep in anything but its support
 REPLAN_M = 0.4  # m: a walk this far from its path plans a new one from where it is
 STALLED_M = 0.05  # m: a locomotion window whose pelvis moved less than this has stopped
 REACHED_M = 0.20  # the paper's "time used" threshold for reaching
@@ -408,14 +411,15 @@ class RolloutEngine:
 
     def _hand_target(self, stage: Stage) -> np.ndarray | None:
         """Where the index knuckle should go: the grasp point (reach, before the grasp), or the place
-        point shifted by the knuckle's offset from the held object (release); None once done."""
+        point shifted by the knuckle's offset from the held object's place point (release); None once done."""
         tr = self.objects
         if stage.kind == "reach":
             return None if tr.held is not None else stage.hand_goal
         if tr.held is None:
             return None
         last = self._last_joints
-        return stage.hand_goal + (last[FINGER[tr.held.hand]] - tr.poses[tr.held.name][:3])
+        name = tr.held.name
+        return stage.hand_goal + (last[FINGER[tr.held.hand]] - tr.place_point(name, tr.poses[name]))
 
     def _append(self, state: RolloutState, new10: np.ndarray) -> np.ndarray:
         """Append the generator's 10 fps frames (its history, as sampled) and the output's 30 fps frames:
@@ -652,31 +656,43 @@ class RolloutEngine:
             for j in range(len(fine)):
                 poses[j][name] = held[j]
             if stage.kind == "release" and stage.hand_goal is not None and res.release_frame is None:
-                d = np.linalg.norm(held[:, :3] - stage.hand_goal, axis=1)
+                d = np.linalg.norm(np.stack([tr.place_point(name, h) for h in held]) - stage.hand_goal, axis=1)
                 level = np.clip((LEVEL_M - d) / (LEVEL_M - self.settings.place_m), 0.0, 1.0)
                 held = np.stack([tr.upright(name, h, float(w)) for h, w in zip(held, level)])
                 for j in range(len(fine)):
                     poses[j][name] = held[j]
                 tr.poses[name] = held[-1]
+                ref = np.stack([tr.place_point(name, h) for h in held])  # what goes to the place point, turned
+                d = np.linalg.norm(ref - stage.hand_goal, axis=1)
                 i = int(np.argmin(d))
                 res.closest_m = float(d[i]) if res.closest_m is None else min(res.closest_m, float(d[i]))
-                over = self._over_surface(stage, held[:, :2])
+                over = self._over_surface(stage, ref[:, :2])
                 d = np.where(over, d, np.inf)  # let go only above the surface, not off its edge
-                # set down where it first touches, over the surface at the place point's height (not a
-                # shelf below it); else let go at the closest approach
-                dz = held[:, 2] - stage.hand_goal[2]
-                d = np.where(dz >= -SUNK_M, d, np.inf)  # never from inside the furniture (carried in from the side)
-                level_with = np.flatnonzero(np.isfinite(d) & (dz < self.settings.place_m))
+                # set down where it first touches its support, over the surface at the place point's
+                # height (not a shelf below it), else at the closest approach; never from inside the
+                # furniture (carried in from the side) or into another object (a kettle beside the place)
+                dz = ref[:, 2] - stage.hand_goal[2]
+                d = np.where(dz >= -SUNK_M, d, np.inf)
                 before = state.object_poses[-1][name]  # the frame before this window's first
-                seen: dict[int, bool] = {}  # one contact query per frame (k = -1: that frame before)
+                seen: dict[int, dict[str, float]] = {}  # one contact query per frame (k = -1: that frame before)
 
-                def touching(k: int) -> bool:
+                def depths(k: int) -> dict[str, float]:
                     if k not in seen:
-                        seen[k] = tr.touches(name, held[k] if k >= 0 else before)
+                        seen[k] = tr.depths(name, held[k] if k >= 0 else before)
                     return seen[k]
-                touch = next((int(k) for k in level_with if touching(int(k)) and not touching(int(k) - 1)), None)
+
+                def on_support(k: int) -> bool:
+                    dk = depths(k)
+                    return bool(dk) if stage.support is None else stage.support in dk
+
+                def clear(k: int) -> bool:  # not into anything but the support (which it is lifted out of)
+                    return all(v <= INTO_OTHER_M for o, v in depths(k).items() if o != stage.support)
+                level_with = np.flatnonzero(np.isfinite(d) & (dz < self.settings.place_m))
+                touch = next((int(k) for k in level_with if on_support(int(k)) and not on_support(int(k) - 1)
+                              and clear(int(k))), None)
+                d = np.array([v if v < self.settings.place_m and clear(k) else np.inf for k, v in enumerate(d)])
                 i = touch if touch is not None else int(np.argmin(d))
-                if touch is not None or (d[i] < self.settings.place_m and i < len(d) - 1):
+                if touch is not None or (d[i] < self.settings.place_m and (i < len(d) - 1 or d[i] < ON_TARGET_M)):
                     tr.poses[name] = held[i]
                     rel = tr.release(first + i)
                     res.release_frame, event = first + i, True

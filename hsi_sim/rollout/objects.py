@@ -9,9 +9,10 @@ its pose and velocity at that frame, and it is where the simulation leaves it fr
 Putting down: a hand carries an object at whatever tilt the grasp gave it, and a tilted box let go
 1 cm above a surface has corners inside it, which MuJoCo resolves by throwing it (measured: books
 put on a bed ended on the floor 0.7 m away). So on the last ``LEVEL_M`` m to the place point the
-held object turns towards upright (:meth:`ObjectTracker.upright`: its resting tilt from the
-scene file, the yaw nearest its current one, slerped by the approach; it turns about its grasp
-site, so the part in the hand stays in the hand), and at release it is lifted out of any
+held object turns towards upright (:meth:`ObjectTracker.upright`: its put-down rest,
+``scene.rests.put_down_rotation``: the scene file's tilt, or for a tippy rest such as a shelf book
+standing on its edge, lying on its broadest face; the yaw nearest its current one, slerped by the
+approach; it turns about its grasp site, so the part in the hand stays in the hand), and at release it is lifted out of any
 penetration (:func:`lift_clear`) before MuJoCo takes it."""
 
 from __future__ import annotations
@@ -26,7 +27,8 @@ from scipy.spatial.transform import Rotation, Slerp
 from hsi_sim.checks.metrics import DropResult, drop_test
 from hsi_sim.rotations import quat_to_matrix
 from hsi_sim.scene import Scene
-from hsi_sim.scene.contact import penetration
+from hsi_sim.scene.contact import depths, penetration
+from hsi_sim.scene.rests import box_centre, place_point, put_down_rotation
 from hsi_sim.vocabulary.grasp import hand_transform
 
 
@@ -84,7 +86,8 @@ class ObjectTracker:
     held: Held | None = None
     grasps: list[Held] = field(default_factory=list)
     releases: list[Release] = field(default_factory=list)
-    rest: dict[str, np.ndarray] = field(default_factory=dict)  # resting quaternion (wxyz) per object
+    rest: dict[str, Rotation] = field(default_factory=dict)  # the rotation each object is put down in
+    laid: dict[str, np.ndarray] = field(default_factory=dict)  # box centre (body frame) of those laid down
     _scratch: mujoco.MjData | None = field(default=None, repr=False)  # for contact queries
 
     @classmethod
@@ -93,7 +96,9 @@ class ObjectTracker:
         names = [o.name for o in scene.index.dynamic_objects]
         adr = scene.object_qpos_index(names) if names else np.zeros((0, 7), np.int64)
         poses = {n: data.qpos[a].copy() for n, a in zip(names, adr)}
-        return cls(scene, fps, poses, rest={n: p[3:].copy() for n, p in poses.items()})
+        rests = {n: put_down_rotation(scene, n, p[3:]) for n, p in poses.items()}
+        return cls(scene, fps, poses, rest={n: r for n, (r, _) in rests.items()},
+                   laid={n: box_centre(scene, n) for n, (_, laid) in rests.items() if laid})
 
     def upright(self, name: str, pose: np.ndarray, weight: float) -> np.ndarray:
         """``pose`` (7,) turned by ``weight`` in [0, 1] towards upright: R_up = Rz(ψ) R_rest, ψ the
@@ -101,7 +106,7 @@ class ObjectTracker:
         (object frame), so its world point p + R s stays put: p' = p + (R − R') s."""
         if weight <= 0.0:
             return pose
-        rest = Rotation.from_quat(self.rest[name], scalar_first=True)
+        rest = self.rest[name]
         now = Rotation.from_quat(pose[3:], scalar_first=True)
         m = (now * rest.inv()).as_matrix()
         up = Rotation.from_euler("z", np.arctan2(m[1, 0] - m[0, 1], m[0, 0] + m[1, 1])) * rest
@@ -109,11 +114,17 @@ class ObjectTracker:
         site = self.scene.grasp_site(name)
         return np.r_[pose[:3] + now.apply(site) - turned.apply(site), turned.as_quat(scalar_first=True)]
 
-    def touches(self, name: str, pose: np.ndarray) -> bool:
-        """Whether ``name`` at ``pose`` (7,) is in contact with (inside) the scene or another object."""
+    def place_point(self, name: str, pose: np.ndarray) -> np.ndarray:
+        """The point (3,) of ``name`` at ``pose`` (7,) that a put-down brings to the place point
+        (``scene.rests.place_point``: its origin, or the box centre's (x, y) of one laid down)."""
+        return place_point(pose, self.laid.get(name))
+
+    def depths(self, name: str, pose: np.ndarray) -> dict[str, float]:
+        """How deep (m) ``name`` at ``pose`` (7,) is in each thing it touches (furniture, walls as
+        "world", other objects): :func:`hsi_sim.scene.contact.depths`."""
         if self._scratch is None:
             self._scratch = self.scene.make_data()
-        return penetration(self.scene, name, pose, self.poses, self._scratch) > 0.0
+        return depths(self.scene, name, pose, self.poses, self._scratch)
 
     def grasp_point(self, name: str) -> np.ndarray:
         """World position (3,) of the object's grasp site at its current pose (its origin without one)."""
