@@ -67,9 +67,19 @@ class WalkableMap:
 
     def line_walkable(self, a: np.ndarray, b: np.ndarray) -> bool:
         """Whether the straight segment a -> b (m) stays on walkable cells (sampled every cell/2)."""
-        a, b = np.asarray(a, dtype=np.float64)[:2], np.asarray(b, dtype=np.float64)[:2]
-        n = max(2, int(np.ceil(np.linalg.norm(b - a) / (0.5 * self.cell))) + 1)
-        return bool(np.all(self.is_walkable(a + np.linspace(0.0, 1.0, n)[:, None] * (b - a))))
+        return bool(self.lines_walkable(a, np.asarray(b, dtype=np.float64)[None, :2])[0])
+
+    def lines_walkable(self, a: np.ndarray, bs: np.ndarray) -> np.ndarray:
+        """(M,) whether each straight segment a -> bs[i] (m; bs (M, 2)) stays on walkable cells: each
+        sampled at n_i = max(2, ⌈|b_i − a| / (cell/2)⌉ + 1) evenly spaced points, ends included, all
+        segments in one lookup."""
+        a = np.asarray(a, dtype=np.float64)[:2]
+        bs = np.asarray(bs, dtype=np.float64).reshape(-1, 2)
+        n = np.maximum(2, np.ceil(np.linalg.norm(bs - a, axis=1) / (0.5 * self.cell)).astype(np.int64) + 1)
+        j = np.arange(int(n.max(initial=2)))[None, :]
+        t = np.minimum(j, n[:, None] - 1) / (n[:, None] - 1)  # past a segment's n_i samples: its end again
+        pts = a + t[..., None] * (bs - a)[:, None, :]
+        return self.is_walkable(pts.reshape(-1, 2)).reshape(t.shape).all(axis=1)
 
     def nearest_walkable(self, xy: np.ndarray, radius: float) -> np.ndarray | None:
         """The walkable cell centre nearest to ``xy`` within ``radius`` m, else None."""
@@ -173,12 +183,10 @@ class WalkableMap:
             origin, lookahead = p_on_map, min(lookahead, OFF_MAP_LOOKAHEAD_M)
         else:
             origin = p
-        for q, dq in zip(dense[1:], d[1:]):
-            if dq > lookahead:
-                break
-            if self.line_walkable(origin, q):
-                best = q
-        return best
+        ahead = d[1:] > lookahead
+        cand = dense[1:][: int(np.argmax(ahead)) if ahead.any() else len(ahead)]  # up to the first beyond it
+        ok = np.flatnonzero(self.lines_walkable(origin, cand)) if len(cand) else []
+        return cand[ok[-1]] if len(ok) else best
 
     def sample_blocked_pairs(self, count: int, rng: np.random.Generator, min_distance: float = 2.0,
                              max_tries: int = 20000) -> list[tuple[np.ndarray, np.ndarray]]:

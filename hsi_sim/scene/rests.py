@@ -33,14 +33,11 @@ TIP_DEG = 15.0  # deg: a rest that tips over below this lean is not one an objec
 
 def body_box(model: mujoco.MjModel, body: int) -> tuple[np.ndarray, np.ndarray]:
     """Axis-aligned box (lo (3,), hi (3,)) m in the body's frame covering its geoms' bounding boxes."""
-    corners = []
     signs = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], np.float64)
-    for g in np.flatnonzero(model.geom_bodyid == body):
-        centre, half = model.geom_aabb[g, :3], model.geom_aabb[g, 3:]
-        local = centre + signs * half  # (8, 3) in the geom frame
-        rot = Rotation.from_quat(model.geom_quat[g], scalar_first=True)
-        corners.append(rot.apply(local) + model.geom_pos[g])
-    pts = np.concatenate(corners)
+    geoms = np.flatnonzero(model.geom_bodyid == body)
+    local = model.geom_aabb[geoms, None, :3] + signs * model.geom_aabb[geoms, None, 3:]  # (G, 8, 3), geom frames
+    rot = Rotation.from_quat(np.repeat(model.geom_quat[geoms], 8, axis=0), scalar_first=True)
+    pts = rot.apply(local.reshape(-1, 3)) + np.repeat(model.geom_pos[geoms], 8, axis=0)
     return pts.min(axis=0), pts.max(axis=0)
 
 
