@@ -113,6 +113,7 @@ MAX_TURN_WINDOWS = 9  # turning windows per locomotion stage, at most
 TURNED = np.deg2rad(20.0)  # facing the way within this ends the turn
 ON_TARGET_M = 0.02  # m: a hand this close grasps at once, a held object this close is let go (else at the closest approach)
 INTO_OTHER_M = 0.005  # m: a held object let go at most this deep in anything but its support
+LAY_S = 0.6  # s: an object a put-down lays down (scene.rests) is turned flat in the hand over this long at its start
 REPLAN_M = 0.4  # m: a walk this far from its path plans a new one from where it is
 STALLED_M = 0.05  # m: a locomotion window whose pelvis moved less than this has stopped
 REACHED_M = 0.20  # the paper's "time used" threshold for reaching
@@ -658,6 +659,9 @@ class RolloutEngine:
             if stage.kind == "release" and stage.hand_goal is not None and res.release_frame is None:
                 d = np.linalg.norm(np.stack([tr.place_point(name, h) for h in held]) - stage.hand_goal, axis=1)
                 level = np.clip((LEVEL_M - d) / (LEVEL_M - self.settings.place_m), 0.0, 1.0)
+                if name in tr.laid:  # laid down (a shelf book): turned flat over the put-down's first LAY_S
+                    since = (first + np.arange(len(fine)) - res.start) / OUT_FPS
+                    level = np.maximum(level, np.clip(since / LAY_S, 0.0, 1.0))
                 held = np.stack([tr.upright(name, h, float(w)) for h, w in zip(held, level)])
                 for j in range(len(fine)):
                     poses[j][name] = held[j]
