@@ -26,8 +26,9 @@ stage's ``reason``. Units: metres, degrees in the reasons; frames at the episode
   after the hand withdrew) the played knuckle within ``TOUCH_M`` of the target;
 - release: the object let go inside the stage (never by the length guard), the played knuckle
   within ``HAND_AT_OBJECT_M`` of the object's grasp site when it is let go (the object follows the
-  generated hand), the object at rest, carried by the named support, its centre (its body box's) over the place surface (the place anchor's box, ``OVER_EDGE_M``
-  slack) and no lower than ``SINK_M`` under it, upright within ``UPRIGHT_DEG`` (the nearest of
+  generated hand), the object at rest, carried by the named support, its centre (its body box's)
+  over the place surface (the place anchor's box, ``OVER_EDGE_M`` slack) and no lower than
+  ``SINK_M`` under it, upright within ``UPRIGHT_DEG`` (the nearest of
   the body axes it may rest with up, ``scene.rests.up_axes``: its starting up axis, or for a tippy
   start such as a shelf book on its edge, its broadest face's normal; against world z) unless its
   category has no up axis (:data:`NO_UP_AXIS`);
@@ -251,8 +252,8 @@ class StageJudge:
         pose = np.asarray(drop["qpos"], np.float64)
         if anchor is not None:
             c, s = np.cos(anchor.facing), np.sin(anchor.facing)
-            centre = pose[:3] + Rotation.from_quat(pose[3:], scalar_first=True).apply(box_centre(self.scene, stage["target"]))
-            dx = centre[:2] - anchor.pos[:2]
+            rot = Rotation.from_quat(pose[3:], scalar_first=True)
+            dx = (pose[:3] + rot.apply(box_centre(self.scene, stage["target"])))[:2] - anchor.pos[:2]
             local = np.array([c * dx[0] + s * dx[1], -s * dx[0] + c * dx[1]])
             outside = float(np.max(np.abs(local) - anchor.size[:2]))
             if outside > OVER_EDGE_M:

@@ -665,7 +665,7 @@ class Planner:
             place = None
         else:
             if goal is not None:
-                raise UserError("a put-down goal is (x, y, z): where the object's origin goes")
+                raise UserError("a put-down goal is (x, y, z): where the object's origin goes (a shelf book's middle)")
             # the point on the surface first (the free one nearest the character), then a spot in
             # arm's reach of it; for surfaces too big for that, a spot by the anchor
             place, target = self._room(sup, name, w)
@@ -719,8 +719,9 @@ class Planner:
         return None
 
     def _free_place_point(self, place: Anchor, name: str, w: _World) -> np.ndarray | None:
-        """Where ``name``'s origin goes on ``place`` (:func:`placing.free_place_point`: the free point
-        nearest the character, the other objects where the plan has left them); None when none is free.
+        """Where ``name``'s place point (its origin; a shelf book's middle) goes on ``place``
+        (:func:`placing.free_place_point`: the free point nearest the character, the other objects where
+        the plan has left them); None when none is free.
         Memoized per plan state (the search runs MuJoCo's collision detection)."""
         key = (place.name, name, tuple(np.round(w.state.pelvis_xy, 3)),
                tuple(sorted((k, tuple(np.round(v, 4))) for k, v in w.object_pose.items())))

@@ -45,8 +45,8 @@ Stage ends and success:
   the furniture, as when carried into it from the side), into nothing but its support deeper than
   ``INTO_OTHER_M``, at the first such frame it lands (touches its support, not touching it the frame
   before: a hand lets go when the object is set down), else at its closest to the place point,
-  closer than ``place_m`` (at a window's last frame only within ``ON_TARGET_M``) — the weld switches off there and
-  MuJoCo takes the object until it rests; then p ≥ threshold or one more window (either fails
+  closer than ``place_m`` (at a window's last frame only within ``ON_TARGET_M``) — the weld
+  switches off there and MuJoCo takes the object until it rests; then p ≥ threshold or one more window (either fails
   when p ≥ threshold comes ``REACH_PATIENCE`` windows in without its event; a release that ends
   without reaching the place lets the object go where it is);
 - scene_interaction / hand_held: p ≥ threshold; sit / lie down, stand / get up succeed by the
@@ -111,9 +111,9 @@ TURN_MID_WALK = np.deg2rad(100.0)  # a walk whose way gets this far off the head
 TURN_BEFORE_SIT = np.deg2rad(90.0)  # a sit whose seat faces this far from the heading starts with a turn on the spot
 MAX_TURN_WINDOWS = 9  # turning windows per locomotion stage, at most
 TURNED = np.deg2rad(20.0)  # facing the way within this ends the turn
-ON_TARGET_M = 0.02  # m: a hand this close grasps at once, a held object this close is let go (else at the closest approach)
+ON_TARGET_M = 0.02  # m: a hand this close grasps at once, a held object this close is let go (else: closest approach)
 INTO_OTHER_M = 0.005  # m: a held object let go at most this deep in anything but its support
-LAY_S = 0.6  # s: an object a put-down lays down (scene.rests) is turned flat in the hand over this long at its start
+LAY_S = 0.6  # s: an object a put-down lays down (scene.rests) is turned flat in the hand over its first LAY_S
 REPLAN_M = 0.4  # m: a walk this far from its path plans a new one from where it is
 STALLED_M = 0.05  # m: a locomotion window whose pelvis moved less than this has stopped
 REACHED_M = 0.20  # the paper's "time used" threshold for reaching

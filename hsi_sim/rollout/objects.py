@@ -12,8 +12,8 @@ put on a bed ended on the floor 0.7 m away). So on the last ``LEVEL_M`` m to the
 held object turns towards upright (:meth:`ObjectTracker.upright`: its put-down rest,
 ``scene.rests.put_down_rotation``: the scene file's tilt, or for a tippy rest such as a shelf book
 standing on its edge, lying on its broadest face; the yaw nearest its current one, slerped by the
-approach; it turns about its grasp site, so the part in the hand stays in the hand), and at release it is lifted out of any
-penetration (:func:`lift_clear`) before MuJoCo takes it."""
+approach; it turns about its grasp site, so the part in the hand stays in the hand), and at
+release it is lifted out of any penetration (:func:`lift_clear`) before MuJoCo takes it."""
 
 from __future__ import annotations
 

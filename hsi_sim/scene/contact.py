@@ -34,13 +34,10 @@ def set_object_poses(scene: Scene, data: mujoco.MjData, poses: dict[str, np.ndar
         data.qpos[scene.object_qpos_index(list(poses))] = np.stack([np.asarray(q) for q in poses.values()])
 
 
-def depths(scene: Scene, name: str, pose: np.ndarray, object_poses: dict[str, np.ndarray] | None,
-           data: mujoco.MjData | None = None) -> dict[str, float]:
-    """How deep (m, > 0) the object ``name`` at ``pose`` (7,) is inside each thing it touches: {the
-    touched geom's root body name (the object or furniture; "world" for walls and floor): deepest
-    MuJoCo contact}, the humanoid ignored. ``data``: a scratch MjData of ``scene.model`` to reuse (one
-    is made otherwise); ``object_poses`` None: the others as ``data`` already has them
-    (:func:`set_object_poses`)."""
+def _contacts(scene: Scene, name: str, pose: np.ndarray, object_poses: dict[str, np.ndarray] | None,
+              data: mujoco.MjData | None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(pairs (K, 2), dist (K,), mine (ngeom,), root (ngeom,)) of the penetrating contacts between
+    ``name`` at ``pose`` and everything but itself and the humanoid: MuJoCo's collision detection."""
     model = scene.model
     data = scene.make_data() if data is None else data
     if object_poses is not None:
@@ -48,16 +45,26 @@ def depths(scene: Scene, name: str, pose: np.ndarray, object_poses: dict[str, np
     data.qpos[scene.object_qpos_index([name])[0]] = pose
     mujoco.mj_kinematics(model, data)  # geom poses, then the contacts (all this needs of mj_forward)
     mujoco.mj_collision(model, data)
-    body = scene.object(name).body_id
     root = model.body_rootid[model.geom_bodyid]
-    mine = root == body
+    mine = root == scene.object(name).body_id
     human = humanoid_geoms(model)
     pairs = np.asarray(data.contact.geom[: data.ncon]).reshape(-1, 2)
     dist = np.asarray(data.contact.dist[: data.ncon])
     hit = (mine[pairs[:, 0]] ^ mine[pairs[:, 1]]) & ~human[pairs[:, 0]] & ~human[pairs[:, 1]] & (dist < 0)
+    return pairs[hit], dist[hit], mine, root
+
+
+def depths(scene: Scene, name: str, pose: np.ndarray, object_poses: dict[str, np.ndarray] | None,
+           data: mujoco.MjData | None = None) -> dict[str, float]:
+    """How deep (m, > 0) the object ``name`` at ``pose`` (7,) is inside each thing it touches: {the
+    touched geom's root body name (the object or furniture; "world" for walls and floor): deepest
+    MuJoCo contact}, the humanoid ignored. ``data``: a scratch MjData of ``scene.model`` to reuse (one
+    is made otherwise); ``object_poses`` None: the others as ``data`` already has them
+    (:func:`set_object_poses`)."""
+    pairs, dist, mine, root = _contacts(scene, name, pose, object_poses, data)
     out: dict[str, float] = {}
-    for (g0, g1), d in zip(pairs[hit], dist[hit]):
-        other = model.body(int(root[g1] if mine[g0] else root[g0])).name
+    for (g0, g1), d in zip(pairs, dist):
+        other = scene.model.body(int(root[g1] if mine[g0] else root[g0])).name
         out[other] = max(out.get(other, 0.0), float(-d))
     return out
 
@@ -67,4 +74,5 @@ def penetration(scene: Scene, name: str, pose: np.ndarray, object_poses: dict[st
     """How deep (m, >= 0) the object ``name`` at ``pose`` (7,) is inside the scene's geoms and the
     other objects at ``object_poses`` (the humanoid ignored): the deepest contact of :func:`depths`;
     0 when it touches nothing."""
-    return max(depths(scene, name, pose, object_poses, data).values(), default=0.0)
+    _, dist, _, _ = _contacts(scene, name, pose, object_poses, data)
+    return float(-dist.min()) if len(dist) else 0.0
