@@ -84,6 +84,24 @@ def test_steering_from_inside_the_clearance_band_follows_the_path(blocked_room):
     assert np.degrees(np.arctan2(way[0], way[1])) < 60.0  # at a slant, not straight out to the path beside it
 
 
+def test_segments_tested_together_match_one_by_one(blocked_room):
+    """``lines_walkable`` samples each segment at the points a lone ``line_walkable`` test of it
+    would (every cell/2, ends included): the same verdicts for segments of any length, crossing the
+    table or not, from on and off the map."""
+    nav = blocked_room
+    rng = np.random.default_rng(3)
+
+    def one(a, b):  # the lone test, written out
+        n = max(2, int(np.ceil(np.linalg.norm(b - a) / (0.5 * nav.cell))) + 1)
+        return bool(np.all(nav.is_walkable(a + np.linspace(0.0, 1.0, n)[:, None] * (b - a))))
+    for _ in range(40):
+        a = rng.uniform([-2.8, -1.8], [2.8, 1.8])
+        bs = a + rng.normal(0.0, 1.5, size=(25, 2)) * rng.uniform(0.0, 1.0, size=(25, 1))
+        got = nav.lines_walkable(a, bs)
+        assert got.tolist() == [one(a, b) for b in bs]
+    assert 0 < sum(nav.lines_walkable(np.array([-2.0, -0.5]), rng.uniform(-3, 3, (200, 2)))) < 200
+
+
 def test_off_path_and_remaining_path():
     path = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0]])
     assert off_path(np.array([1.0, 0.3]), path) == pytest.approx(0.3)
