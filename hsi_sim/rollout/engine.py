@@ -657,7 +657,7 @@ class RolloutEngine:
             for j in range(len(fine)):
                 poses[j][name] = held[j]
             if stage.kind == "release" and stage.hand_goal is not None and res.release_frame is None:
-                d = np.linalg.norm(np.stack([tr.place_point(name, h) for h in held]) - stage.hand_goal, axis=1)
+                d = np.linalg.norm(tr.place_point(name, held) - stage.hand_goal, axis=1)
                 level = np.clip((LEVEL_M - d) / (LEVEL_M - self.settings.place_m), 0.0, 1.0)
                 if name in tr.laid:  # laid down (a shelf book): turned flat over the put-down's first LAY_S
                     since = (first + np.arange(len(fine)) - res.start) / OUT_FPS
@@ -666,7 +666,7 @@ class RolloutEngine:
                 for j in range(len(fine)):
                     poses[j][name] = held[j]
                 tr.poses[name] = held[-1]
-                ref = np.stack([tr.place_point(name, h) for h in held])  # what goes to the place point, turned
+                ref = tr.place_point(name, held)  # what goes to the place point, turned
                 d = np.linalg.norm(ref - stage.hand_goal, axis=1)
                 i = int(np.argmin(d))
                 res.closest_m = float(d[i]) if res.closest_m is None else min(res.closest_m, float(d[i]))

@@ -115,8 +115,9 @@ class ObjectTracker:
         return np.r_[pose[:3] + now.apply(site) - turned.apply(site), turned.as_quat(scalar_first=True)]
 
     def place_point(self, name: str, pose: np.ndarray) -> np.ndarray:
-        """The point (3,) of ``name`` at ``pose`` (7,) that a put-down brings to the place point
-        (``scene.rests.place_point``: its origin, or the box centre's (x, y) of one laid down)."""
+        """The point (3,) of ``name`` at ``pose`` (7,) that a put-down brings to the place point, or
+        points (T, 3) of poses (T, 7) (``scene.rests.place_point``: its origin, or the box centre's
+        (x, y) of one laid down)."""
         return place_point(pose, self.laid.get(name))
 
     def depths(self, name: str, pose: np.ndarray) -> dict[str, float]:

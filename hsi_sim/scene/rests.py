@@ -20,6 +20,8 @@ other object that is its origin."""
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 
 import mujoco
@@ -31,14 +33,27 @@ from hsi_sim.scene.loader import Scene
 TIP_DEG = 15.0  # deg: a rest that tips over below this lean is not one an object stays in alone
 
 
+_BOXES: "weakref.WeakKeyDictionary[mujoco.MjModel, dict[int, tuple[np.ndarray, np.ndarray]]]" = \
+    weakref.WeakKeyDictionary()
+
+
+def _corners(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """The 8 corners (8, 3) of the box lo..hi."""
+    return np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+
+
 def body_box(model: mujoco.MjModel, body: int) -> tuple[np.ndarray, np.ndarray]:
-    """Axis-aligned box (lo (3,), hi (3,)) m in the body's frame covering its geoms' bounding boxes."""
-    signs = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], np.float64)
-    geoms = np.flatnonzero(model.geom_bodyid == body)
-    local = model.geom_aabb[geoms, None, :3] + signs * model.geom_aabb[geoms, None, 3:]  # (G, 8, 3), geom frames
-    rot = Rotation.from_quat(np.repeat(model.geom_quat[geoms], 8, axis=0), scalar_first=True)
-    pts = rot.apply(local.reshape(-1, 3)) + np.repeat(model.geom_pos[geoms], 8, axis=0)
-    return pts.min(axis=0), pts.max(axis=0)
+    """Axis-aligned box (lo (3,), hi (3,)) m in the body's frame covering its geoms' bounding boxes
+    (kept per model while it lives)."""
+    boxes = _BOXES.setdefault(model, {})
+    if body not in boxes:
+        geoms = np.flatnonzero(model.geom_bodyid == body)
+        local = np.concatenate([_corners(c - h, c + h) for c, h in model.geom_aabb[geoms].reshape(-1, 2, 3)])
+        rot = Rotation.from_quat(np.repeat(model.geom_quat[geoms], 8, axis=0), scalar_first=True)
+        pts = rot.apply(local) + np.repeat(model.geom_pos[geoms], 8, axis=0)
+        boxes[body] = (pts.min(axis=0), pts.max(axis=0))
+    lo, hi = boxes[body]
+    return lo.copy(), hi.copy()
 
 
 def tip_angle(model: mujoco.MjModel, body: int, up: np.ndarray) -> float:
@@ -87,16 +102,15 @@ def box_centre(scene: Scene, name: str) -> np.ndarray:
 
 def resting_height(scene: Scene, name: str, rot: Rotation) -> float:
     """Height (m) of the origin above the object's lowest box corner when it is turned by ``rot``."""
-    lo, hi = body_box(scene.model, scene.object(name).body_id)
-    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
-    return float(-rot.apply(corners)[:, 2].min())
+    return float(-rot.apply(_corners(*body_box(scene.model, scene.object(name).body_id)))[:, 2].min())
 
 
 def place_point(pose: np.ndarray, centre: np.ndarray | None) -> np.ndarray:
-    """The point (3,) m of an object at ``pose`` (7,) that a put-down brings to its place point: its
-    origin, or with ``centre`` (its body-frame box centre, for an object laid down) the box centre's
-    (x, y) at the origin's height."""
-    if centre is None:
-        return np.asarray(pose[:3], np.float64)
-    c = Rotation.from_quat(pose[3:], scalar_first=True).apply(centre)
-    return np.r_[pose[0] + c[0], pose[1] + c[1], pose[2]]
+    """The point (3,) m of an object at ``pose`` (7,) that a put-down brings to its place point (or
+    points (T, 3) of poses (T, 7)): its origin, or with ``centre`` (its body-frame box centre, for an
+    object laid down) the box centre's (x, y) at the origin's height."""
+    pose = np.asarray(pose, np.float64)
+    out = pose[..., :3].copy()
+    if centre is not None:
+        out[..., :2] += Rotation.from_quat(pose[..., 3:], scalar_first=True).apply(centre)[..., :2]
+    return out
