@@ -95,9 +95,29 @@ def test_fid_and_r_precision_separate_what_differs():
     assert realism.r_precision(rng.normal(size=(64, 8)), text, group, rng)[2] < 0.6
 
 
+def test_paired_differences_name_a_winner_only_outside_the_noise():
+    def row(fid, top3):
+        return {"per_seed": {"fid": fid, "top3": top3}}
+
+    # b's FID is 0.3 higher on every seed, whatever the seed's own level: a wins on FID.
+    level = [0.2, 0.5, 0.3, 0.6, 0.25]
+    c = realism.paired(row(level, [0.2] * 5), row([x + 0.3 for x in level], [0.19, 0.22, 0.18, 0.21, 0.2]))
+    assert c["fid"]["better"] == "a" and c["fid"]["mean"] == pytest.approx(-0.3)
+    assert c["top3"]["better"] is None  # differences of both signs
+    c = realism.paired(row(level, [0.1] * 5), row(level, [0.2, 0.25, 0.2, 0.3, 0.2]))
+    assert c["fid"]["better"] is None and c["top3"]["better"] == "b"
+    text = tables.markdown({"policy": "p", "scenes": [], "trials": 1, "seeds": 1, "workers": 1, "wall_s": 1.0,
+                            "interaction": {"note": "", "rows": {}, "pairs": [{"a": "x", "b": "y", **c}]}})
+    assert "| x | y |" in text and "inside the noise" in text
+
+
 def test_bad_counts_are_refused(tmp_path, capsys):
     assert main(["eval", "--trials", "0", "--out", str(tmp_path / "x")]) == 2
     assert "--trials 0" in capsys.readouterr().err
+    assert main(["eval", "--reps", "1", "--out", str(tmp_path / "x")]) == 2
+    assert "--reps 1" in capsys.readouterr().err
+    assert main(["eval", "--compare", "ours", "nope", "--out", str(tmp_path / "x")]) == 2
+    assert "no Table 3 row 'nope'" in capsys.readouterr().err
 
 
 def test_a_crashed_run_is_a_failure_not_a_lost_table():

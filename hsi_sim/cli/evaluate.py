@@ -34,6 +34,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "(default data/corpus/default)")
     p.add_argument("--ablation", nargs=2, action="append", default=[], metavar=("NAME", "POLICY"),
                    help="an ablation policy for Table 3 (e.g. no_frame_embedding policies/abl_noframe); repeatable")
+    p.add_argument("--reps", type=int, default=3, help="Table 3: generations per row, each with its own seed (default 3)")
+    p.add_argument("--compare", nargs=2, action="append", default=None, metavar=("A", "B"),
+                   help="Table 3: judge row A against row B on paired differences over the same seeds "
+                        "(e.g. ours_4000 no_frame_4000); repeatable; default each ablation against ours")
     p.add_argument("--kinds", nargs="+", default=None, choices=EPISODE_KINDS, metavar="KIND",
                    help=f"episode kinds to run (default all: {', '.join(EPISODE_KINDS)}); the same trials as in the full draw")
     p.add_argument("--no-pictures", action="store_true", help="skip the worst-trial pictures")
@@ -46,10 +50,19 @@ def run(args: argparse.Namespace) -> int:
     for name, value in (("--trials", args.trials), ("--seeds", args.seeds), ("--workers", args.workers)):
         if not 1 <= value <= 10000:
             raise UserError(f"{name} {value} is outside 1-10000; give a positive count")
+    if not 2 <= args.reps <= 100:
+        raise UserError(f"--reps {args.reps} is outside 2-100; an interval needs at least 2 generations per row")
+    rows = {"ours", *(name for name, _ in args.ablation)}
+    for a, b in args.compare or []:
+        for name in (a, b):
+            if name not in rows:
+                raise UserError(f"--compare {a} {b}: no Table 3 row {name!r}; pick from {', '.join(sorted(rows))} "
+                                "(an ablation's row is its --ablation NAME)")
     suites = list(SUITES) if "all" in args.suite else list(dict.fromkeys(args.suite))
     res = evaluate(suites, args.out, args.policy, args.scenes, args.trials, args.seeds, args.workers, args.seed,
                    pictures=not args.no_pictures, corpus=args.corpus, train_corpus=args.train_corpus,
-                   ablations=dict(args.ablation), kinds=args.kinds)
+                   ablations=dict(args.ablation), kinds=args.kinds, reps=args.reps,
+                   compare=[tuple(c) for c in args.compare] if args.compare else None)
     print((Path(args.out) / "results.md").read_text())
     print(f"results in {args.out}/results.json and results.md ({res['wall_s'] / 60:.1f} min)")
     return 0

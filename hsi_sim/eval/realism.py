@@ -22,6 +22,11 @@ start; a clip is canonicalized by its first 2 frames (``skeleton.canonical_trans
   1.96σ/√reps over ``reps`` generations with different seeds. The real row's FID compares two
   random halves of the real clips (the sampling floor, of half as many clips per side as the
   other rows, so a little higher than theirs would be).
+- **Paired differences** (:func:`paired`): every row generates with the same seeds (1000 r + 1)
+  from the same starts and draws the same R-precision pools, so row A against row B is judged
+  on d_r = metric_A(r) − metric_B(r), mean ± 1.96σ/√reps; A is *better* when the whole interval
+  is on its side (FID lower, top-3 higher). The real clips are the same for every row: their own
+  sampling noise is not in these intervals.
 """
 
 from __future__ import annotations
@@ -233,6 +238,21 @@ def _budget(folder: str | os.PathLike) -> str:
         return "budget unknown"
 
 
+def paired(a: dict, b: dict) -> dict:
+    """Row a against row b over their shared generation seeds: Δ FID and Δ top-3 (a − b), each
+    {"mean", "ci95", "n"}, and which row each interval shows better ("a", "b" or None: inside the
+    noise)."""
+    out = {}
+    for key, lower in (("fid", True), ("top3", False)):
+        xa, xb = a["per_seed"][key], b["per_seed"][key]
+        d = _summary([x - y for x, y in zip(xa, xb)])
+        lo, hi = d["mean"] - d["ci95"], d["mean"] + d["ci95"]
+        wins_a = hi < 0 if lower else lo > 0
+        wins_b = lo > 0 if lower else hi < 0
+        out[key] = {**d, "better": "a" if wins_a else "b" if wins_b else None}
+    return out
+
+
 def _summary(values: list) -> dict:
     from hsi_sim.eval.tables import stat
 
@@ -240,8 +260,11 @@ def _summary(values: list) -> dict:
 
 
 def evaluate(policy: str, out: Path, corpus: str | None = None, train_corpus: str | None = None,
-             ablations: dict | None = None, windows: int = 1200, reps: int = 3, seed: int = 0) -> dict:
-    """results["interaction"]: {"rows": {name: {what, fid, diversity, multimodality, r_precision}}, "note"}."""
+             ablations: dict | None = None, windows: int = 1200, reps: int = 3, seed: int = 0,
+             compare: list[tuple[str, str]] | None = None) -> dict:
+    """results["interaction"]: {"rows": {name: {what, fid, diversity, multimodality, r_precision,
+    per_seed}}, "pairs": [{a, b, fid, top3}], "note"}. ``compare``: the (a, b) rows to judge by
+    :func:`paired` (default: each ablation against "ours")."""
     from hsi_sim.corpus.windows import CorpusWindows
     from hsi_sim.model.generator import MotionGenerator
     from hsi_sim.model.text import text_encoder
@@ -296,8 +319,11 @@ def evaluate(policy: str, out: Path, corpus: str | None = None, train_corpus: st
         within = [float(np.linalg.norm(c[:, None] - c[None], axis=-1)[np.triu_indices(MM_SAMPLES, 1)].mean()) for c in f]
         rows[name] = {"what": what, "folder": str(folder), "clips": len(starts), "fid": _summary(per["fid"]),
                       "diversity": _summary(per["diversity"]), "multimodality": _summary(within),
-                      "r_precision": [_summary([x[i] for x in per["r"]]) for i in range(3)]}
+                      "r_precision": [_summary([x[i] for x in per["r"]]) for i in range(3)],
+                      "per_seed": {"fid": per["fid"], "top3": [x[2] for x in per["r"]]}}
+    pairs = [{"a": a, "b": b, **paired(rows[a], rows[b])}
+             for a, b in (compare if compare is not None else [(name, "ours") for name in ablations or {}])]
     note = (f"{len(starts)} interaction clips of {corpus.name} ({CLIP_WINDOWS} windows, 3 s each, from the segment "
             f"start); features of a contrastive evaluator trained on {train_corpus.name}; {reps} generations per row. "
             "Ablation rows name their training budget.")
-    return {"rows": rows, "note": note}
+    return {"rows": rows, "pairs": pairs, "note": note}

@@ -176,6 +176,15 @@ def markdown(results: dict) -> str:
             lines.append(f"| {row}: {r['what']} | {_f(r['fid'])} | {_f(r['diversity'])} | {_f(r['multimodality'])} | "
                          f"{_f(rp[0])} | {_f(rp[1])} | {_f(rp[2])} |")
         lines.append("")
+        if t.get("pairs"):
+            lines += ["Paired differences over the same generation seeds (A − B, mean ± 1.96σ/√reps; "
+                      "the verdict names the row the whole interval favours):", "",
+                      "| A | B | Δ FID | FID verdict | Δ top-3 | top-3 verdict |", "|---|---|---|---|---|---|"]
+            for c in t["pairs"]:
+                verdict = {k: {"a": c["a"], "b": c["b"], None: "inside the noise"}[c[k]["better"]] for k in ("fid", "top3")}
+                lines.append(f"| {c['a']} | {c['b']} | {_f(c['fid'])} | {verdict['fid']} | {_f(c['top3'])} | "
+                             f"{verdict['top3']} |")
+            lines.append("")
     if "episodes" in results:
         t = results["episodes"]
         kinds = [k for k in next(iter(t[r] for r in ROWS["episodes"])) if k != "rigidity"]
