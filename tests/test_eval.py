@@ -95,6 +95,21 @@ def test_fid_and_r_precision_separate_what_differs():
     assert realism.r_precision(rng.normal(size=(64, 8)), text, group, rng)[2] < 0.6
 
 
+def test_clips_every_so_often_stay_inside_their_interaction_segment():
+    from types import SimpleNamespace as NS
+
+    from hsi_sim.corpus.windows import WindowSpec
+
+    spec = WindowSpec()
+    need = (spec.history + (spec.frames - spec.history) * realism.CLIP_WINDOWS - 1) * spec.step + 1  # 88 frames
+    corpus = NS(sequences=[NS(frames=400)],
+                segments=[NS(stage="locomotion", sequence=0, start=0, end=200), NS(stage="sit", sequence=0, start=200, end=400),
+                          NS(stage="reach", sequence=0, start=300, end=350)])  # too short for a clip
+    assert realism.clip_starts(corpus, spec) == [(0, 1, 200)]
+    starts = realism.clip_starts(corpus, spec, every=30)
+    assert [f for _, _, f in starts] == [200, 230, 260, 290] and all(f + need <= 400 for _, _, f in starts)
+
+
 def test_paired_differences_name_a_winner_only_outside_the_noise():
     def row(fid, top3):
         return {"per_seed": {"fid": fid, "top3": top3}}
@@ -118,6 +133,8 @@ def test_bad_counts_are_refused(tmp_path, capsys):
     assert "--reps 1" in capsys.readouterr().err
     assert main(["eval", "--compare", "ours", "nope", "--out", str(tmp_path / "x")]) == 2
     assert "no Table 3 row 'nope'" in capsys.readouterr().err
+    assert main(["eval", "--clip-every", "0", "--out", str(tmp_path / "x")]) == 2
+    assert "--clip-every 0" in capsys.readouterr().err
 
 
 def test_a_crashed_run_is_a_failure_not_a_lost_table():

@@ -38,6 +38,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--compare", nargs=2, action="append", default=None, metavar=("A", "B"),
                    help="Table 3: judge row A against row B on paired differences over the same seeds "
                         "(e.g. ours_4000 no_frame_4000); repeatable; default each ablation against ours")
+    p.add_argument("--clip-every", type=float, default=None, metavar="SECONDS",
+                   help="Table 3: clips also start every SECONDS inside each interaction segment, covering the "
+                        "whole of each action (default: one clip per segment, from its start)")
     p.add_argument("--kinds", nargs="+", default=None, choices=EPISODE_KINDS, metavar="KIND",
                    help=f"episode kinds to run (default all: {', '.join(EPISODE_KINDS)}); the same trials as in the full draw")
     p.add_argument("--no-pictures", action="store_true", help="skip the worst-trial pictures")
@@ -52,6 +55,8 @@ def run(args: argparse.Namespace) -> int:
             raise UserError(f"{name} {value} is outside 1-10000; give a positive count")
     if not 2 <= args.reps <= 100:
         raise UserError(f"--reps {args.reps} is outside 2-100; an interval needs at least 2 generations per row")
+    if args.clip_every is not None and not 0.1 <= args.clip_every <= 60:
+        raise UserError(f"--clip-every {args.clip_every:g} is outside 0.1-60 s; give the seconds between clip starts")
     rows = {"ours", *(name for name, _ in args.ablation)}
     for a, b in args.compare or []:
         for name in (a, b):
@@ -62,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
     res = evaluate(suites, args.out, args.policy, args.scenes, args.trials, args.seeds, args.workers, args.seed,
                    pictures=not args.no_pictures, corpus=args.corpus, train_corpus=args.train_corpus,
                    ablations=dict(args.ablation), kinds=args.kinds, reps=args.reps,
-                   compare=[tuple(c) for c in args.compare] if args.compare else None)
+                   compare=[tuple(c) for c in args.compare] if args.compare else None, clip_every_s=args.clip_every)
     print((Path(args.out) / "results.md").read_text())
     print(f"results in {args.out}/results.json and results.md ({res['wall_s'] / 60:.1f} min)")
     return 0

@@ -99,10 +99,11 @@ def draw(suites: list[str], scenes: list[str], trials: int, seeds: int, seed: in
 def evaluate(suites: list[str], out: str | Path, policy: str | None = None, scenes: list[str] = ("eval",),
              trials: int = 30, seeds: int = 1, workers: int = 1, seed: int = 0, pictures: bool = True,
              corpus: str | None = None, train_corpus: str | None = None, ablations: dict | None = None,
-             kinds: list[str] | None = None, reps: int = 3, compare: list[tuple[str, str]] | None = None) -> dict:
+             kinds: list[str] | None = None, reps: int = 3, compare: list[tuple[str, str]] | None = None,
+             clip_every_s: float | None = None) -> dict:
     """Run the suites (see the module docstring); returns results.json's content. ``kinds``: only
-    these episode kinds (``trials.EPISODE_KINDS``); ``reps`` and ``compare``: Table 3's generations
-    per row and paired comparisons (``realism.evaluate``)."""
+    these episode kinds (``trials.EPISODE_KINDS``); ``reps``, ``compare`` and ``clip_every_s``:
+    Table 3's generations per row, paired comparisons and clip starts (``realism.evaluate``)."""
     from hsi_sim.paths import writable_folder
     from hsi_sim.rollout.policy import resolve_policy
 
@@ -135,7 +136,7 @@ def evaluate(suites: list[str], out: str | Path, policy: str | None = None, scen
             try:
                 results["interaction"] = realism.evaluate(policy_dir, out, corpus=corpus, train_corpus=train_corpus,
                                                           ablations=ablations or {}, windows=max(200, 40 * trials),
-                                                          reps=reps, compare=compare)
+                                                          reps=reps, compare=compare, clip_every_s=clip_every_s)
             except Exception as e:  # noqa: BLE001 - the other tables are still written; the reason is in this one
                 results["interaction"] = {"rows": {}, "note": f"not measured: {type(e).__name__}: {e}"}
     except KeyboardInterrupt:

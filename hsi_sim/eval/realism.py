@@ -2,7 +2,9 @@
 
 Clips: every interaction segment (not locomotion) of a corpus long enough for ``CLIP_WINDOWS``
 model windows at 10 fps (2 history frames + 14 per window: 30 frames, 3 s), from the segment's
-start; a clip is canonicalized by its first 2 frames (``skeleton.canonical_transform``).
+start (or, with ``clip_every_s``, from every ``clip_every_s`` seconds inside it, so that the clips
+cover the whole of each action's progress, as the evaluator's own training clips do); a clip is
+canonicalized by its first 2 frames (``skeleton.canonical_transform``).
 - **Real** clips are the data; **generated** clips start from the data's 2 history frames and
   the model writes the rest window after window with the data's conditions (the segment's first
   text with its progress number, its goals, the dual voxels at the generated pose with the data's
@@ -261,10 +263,11 @@ def _summary(values: list) -> dict:
 
 def evaluate(policy: str, out: Path, corpus: str | None = None, train_corpus: str | None = None,
              ablations: dict | None = None, windows: int = 1200, reps: int = 3, seed: int = 0,
-             compare: list[tuple[str, str]] | None = None) -> dict:
+             compare: list[tuple[str, str]] | None = None, clip_every_s: float | None = None) -> dict:
     """results["interaction"]: {"rows": {name: {what, fid, diversity, multimodality, r_precision,
     per_seed}}, "pairs": [{a, b, fid, top3}], "note"}. ``compare``: the (a, b) rows to judge by
-    :func:`paired` (default: each ablation against "ours")."""
+    :func:`paired` (default: each ablation against "ours"); ``clip_every_s``: clips also start this
+    often inside each segment (default: at its start only)."""
     from hsi_sim.corpus.windows import CorpusWindows
     from hsi_sim.model.generator import MotionGenerator
     from hsi_sim.model.text import text_encoder
@@ -279,7 +282,8 @@ def evaluate(policy: str, out: Path, corpus: str | None = None, train_corpus: st
     net = train_evaluator(train_corpus)
     ds = CorpusWindows(corpus, normalize=False)
     rng = np.random.default_rng(seed)
-    starts = clip_starts(ds.corpus, ds.spec)
+    every = max(1, round(clip_every_s * ds.spec.source_fps)) if clip_every_s else None
+    starts = clip_starts(ds.corpus, ds.spec, every=every)
     if len(starts) > windows:
         starts = [starts[i] for i in sorted(rng.choice(len(starts), size=windows, replace=False))]
     texts = [ds.corpus.segments[k].texts[0] for _, k, _ in starts]
@@ -323,7 +327,7 @@ def evaluate(policy: str, out: Path, corpus: str | None = None, train_corpus: st
                       "per_seed": {"fid": per["fid"], "top3": [x[2] for x in per["r"]]}}
     pairs = [{"a": a, "b": b, **paired(rows[a], rows[b])}
              for a, b in (compare if compare is not None else [(name, "ours") for name in ablations or {}])]
-    note = (f"{len(starts)} interaction clips of {corpus.name} ({CLIP_WINDOWS} windows, 3 s each, from the segment "
-            f"start); features of a contrastive evaluator trained on {train_corpus.name}; {reps} generations per row. "
+    where = f"every {clip_every_s:g} s inside each segment" if clip_every_s else "from the segment start"
+    note = (f"{len(starts)} interaction clips of {corpus.name} ({CLIP_WINDOWS} windows, 3 s each, {where}); features of a contrastive evaluator trained on {train_corpus.name}; {reps} generations per row. "
             "Ablation rows name their training budget.")
     return {"rows": rows, "pairs": pairs, "note": note}
