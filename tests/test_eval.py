@@ -91,8 +91,23 @@ def test_fid_and_r_precision_separate_what_differs():
     assert realism.fid(a, b) < 0.2 < realism.fid(a, b + 1.0)
     text = np.eye(8)[np.arange(64) % 8]
     group = np.arange(64) % 8
-    assert realism.r_precision(text + 0.01, text, group, rng)[0] == 1.0
-    assert realism.r_precision(rng.normal(size=(64, 8)), text, group, rng)[2] < 0.6
+    assert realism.r_precision(text + 0.01, text, group)[0] == 1.0
+    assert realism.r_precision(rng.normal(size=(64, 8)), text, group)[2] < 0.6
+
+
+def test_r_precision_is_the_mean_over_random_pools():
+    rng = np.random.default_rng(1)
+    text, group = rng.normal(size=(60, 4)), np.arange(60) % 20
+    motion = text + rng.normal(scale=1.0, size=text.shape)
+    exact = realism.r_precision(motion, text, group)
+    hits, draws = np.zeros(3), 400
+    for _ in range(draws):  # the definition: one random pool of R_POOL - 1 other-group texts per motion
+        for i in range(len(motion)):
+            pool = np.r_[i, rng.choice(np.flatnonzero(group != group[i]), size=realism.R_POOL - 1, replace=False)]
+            rank = int(np.argsort(np.linalg.norm(text[pool] - motion[i], axis=1), kind="stable").tolist().index(0))
+            hits += rank < np.arange(1, 4)
+    assert np.allclose(exact, hits / (draws * len(motion)), atol=0.01)
+    assert 0.05 < exact[0] < exact[1] < exact[2] < 0.95
 
 
 def test_clips_every_so_often_stay_inside_their_interaction_segment():

@@ -20,12 +20,13 @@ canonicalized by its first 2 frames (``skeleton.canonical_transform``).
   ``DIVERSITY_PAIRS`` random pairs of distinct clips; MultiModality = mean distance over all pairs
   of ``MM_SAMPLES`` samples of the same clip (``MM_CLIPS`` clips; Guo et al. draw 10 pairs per
   text instead); R-precision top-1/2/3 = how often a clip's own text is
-  among the nearest 1/2/3 of itself and 31 texts of other clips. Each figure is the mean ±
+  among the nearest 1/2/3 of itself and 31 texts of other clips (the expectation over those pools,
+  exactly: :func:`r_precision`). Each figure is the mean ±
   1.96σ/√reps over ``reps`` generations with different seeds. The real row's FID compares two
   random halves of the real clips (the sampling floor, of half as many clips per side as the
   other rows, so a little higher than theirs would be).
 - **Paired differences** (:func:`paired`): every row generates with the same seeds (1000 r + 1)
-  from the same starts and draws the same R-precision pools, so row A against row B is judged
+  from the same starts, so row A against row B is judged
   on d_r = metric_A(r) − metric_B(r), mean ± 1.96σ/√reps; A is *better* when the whole interval
   is on its side (FID lower, top-3 higher). The real clips are the same for every row: their own
   sampling noise is not in these intervals.
@@ -220,15 +221,21 @@ def diversity(f: np.ndarray, rng: np.random.Generator, pairs: int = DIVERSITY_PA
     return float(np.linalg.norm(f[i] - f[j], axis=1).mean())
 
 
-def r_precision(motion: np.ndarray, text: np.ndarray, group: np.ndarray, rng: np.random.Generator) -> list[float]:
-    """Top-1/2/3 of each motion's own text among itself and R_POOL - 1 texts of other groups."""
-    hits = np.zeros(3)
-    for i in range(len(motion)):
-        others = np.flatnonzero(group != group[i])
-        pool = np.r_[i, rng.choice(others, size=min(R_POOL - 1, len(others)), replace=False)]
-        rank = int(np.argsort(np.linalg.norm(text[pool] - motion[i], axis=1)).tolist().index(0))
-        hits += rank < np.arange(1, 4)
-    return (hits / len(motion)).tolist()
+def r_precision(motion: np.ndarray, text: np.ndarray, group: np.ndarray) -> list[float]:
+    """Top-1/2/3: how often a motion's own text is among the nearest 1/2/3 of itself and a pool of
+    R_POOL - 1 texts of other groups, as the expectation over every such pool rather than one
+    random draw. With n other-group texts of which m are nearer than its own (ties go to its own),
+    the nearer ones in a pool of K = min(R_POOL - 1, n) drawn without replacement are
+    hypergeometric, so the top-k probability is P(X < k) = hypergeom(n, m, K).cdf(k - 1)."""
+    from scipy.stats import hypergeom
+
+    dist = np.linalg.norm(motion[:, None] - text[None], axis=-1)  # (N, N): motion i to text j
+    own = np.diag(dist)[:, None]
+    other = group[None] != group[:, None]
+    n = other.sum(1)
+    m = ((dist < own) & other).sum(1)
+    k = np.minimum(R_POOL - 1, n)
+    return [float(hypergeom(n, m, k).cdf(top - 1).mean()) for top in (1, 2, 3)]
 
 
 def _budget(folder: str | os.PathLike) -> str:
@@ -303,7 +310,7 @@ def evaluate(policy: str, out: Path, corpus: str | None = None, train_corpus: st
                     "fid": _summary([fid(real[h[: len(h) // 2]], real[h[len(h) // 2:]]) for h in halves]),
                     "diversity": _summary([diversity(real, np.random.default_rng([seed, r])) for r in range(reps)]),
                     "multimodality": _summary([]),
-                    "r_precision": [_summary([v]) for v in r_precision(real, text_f, group, np.random.default_rng(seed))]}
+                    "r_precision": [_summary([v]) for v in r_precision(real, text_f, group)]}
     policies = {"ours": (policy, "the policy, model alone (no guides)")}
     for name, folder in (ablations or {}).items():
         policies[name] = (folder, f"ablation: {name.replace('_', ' ')} ({_budget(folder)})")
@@ -317,7 +324,7 @@ def evaluate(policy: str, out: Path, corpus: str | None = None, train_corpus: st
             f = feats(generate(gen, ds, starts, emb, seed=1000 * r + 1))
             per["fid"].append(fid(real, f))
             per["diversity"].append(diversity(f, np.random.default_rng([seed, r])))
-            per["r"].append(r_precision(f, text_f, group, np.random.default_rng([seed, r])))
+            per["r"].append(r_precision(f, text_f, group))
         rep = [starts[i] for i in mm for _ in range(MM_SAMPLES)]
         f = feats(generate(gen, ds, rep, np.repeat(emb[mm], MM_SAMPLES, axis=0), seed=77)).reshape(len(mm), MM_SAMPLES, -1)
         within = [float(np.linalg.norm(c[:, None] - c[None], axis=-1)[np.triu_indices(MM_SAMPLES, 1)].mean()) for c in f]
