@@ -227,9 +227,10 @@ def r_precision(motion: np.ndarray, text: np.ndarray, group: np.ndarray) -> list
     random draw. With n other-group texts of which m are nearer than its own (ties go to its own),
     the nearer ones in a pool of K = min(R_POOL - 1, n) drawn without replacement are
     hypergeometric, so the top-k probability is P(X < k) = hypergeom(n, m, K).cdf(k - 1)."""
+    from scipy.spatial.distance import cdist
     from scipy.stats import hypergeom
 
-    dist = np.linalg.norm(motion[:, None] - text[None], axis=-1)  # (N, N): motion i to text j
+    dist = cdist(motion, text)  # (N, N): motion i to text j
     own = np.diag(dist)[:, None]
     other = group[None] != group[:, None]
     n = other.sum(1)
