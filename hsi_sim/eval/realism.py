@@ -336,6 +336,7 @@ def evaluate(policy: str, out: Path, corpus: str | None = None, train_corpus: st
     pairs = [{"a": a, "b": b, **paired(rows[a], rows[b])}
              for a, b in (compare if compare is not None else [(name, "ours") for name in ablations or {}])]
     where = f"every {clip_every_s:g} s inside each segment" if clip_every_s else "from the segment start"
-    note = (f"{len(starts)} interaction clips of {corpus.name} ({CLIP_WINDOWS} windows, 3 s each, {where}); features of a contrastive evaluator trained on {train_corpus.name}; {reps} generations per row. "
+    note = (f"{len(starts)} interaction clips of {corpus.name} ({CLIP_WINDOWS} windows, 3 s each, {where}); features "
+            f"of a contrastive evaluator trained on {train_corpus.name}; {reps} generations per row. "
             "Ablation rows name their training budget.")
     return {"rows": rows, "pairs": pairs, "note": note}
